@@ -1,0 +1,185 @@
+"""YAML configuration → typed, validated model objects. Every error names the file, the field
+and the allowed range."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .model.aircraft import Aircraft, Limits, Mission
+from .model.airfoil import AnalyticPolar, PolarTableError, TablePolar, load_polar_file
+from .model.bem import Rotor
+from .model.wing import Wing
+
+CONFIG_DIR = Path(__file__).parent / "configs"
+DEFAULT_CONFIG = CONFIG_DIR / "lift_plus_cruise.yaml"
+PAPER_CODE_CONFIG = CONFIG_DIR / "lift_plus_cruise_paper_code.yaml"
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, of the wrong type or out of range."""
+
+
+class _Section:
+    def __init__(self, data, where: str):
+        if not isinstance(data, dict):
+            raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+        self.data, self.where = data, where
+
+    def _get(self, key, default):
+        if key not in self.data:
+            if default is _REQUIRED:
+                raise ConfigError(f"{self.where}: missing field '{key}'")
+            return default
+        return self.data[key]
+
+    def number(self, key, lo=-math.inf, hi=math.inf, default=None, lo_open=False):
+        value = self._get(key, _REQUIRED if default is None else default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{self.where}: field '{key}' must be a number, got {value!r}")
+        value = float(value)
+        below = value <= lo if lo_open else value < lo
+        if not math.isfinite(value) or below or value > hi:
+            bracket = "(" if lo_open else "["
+            raise ConfigError(f"{self.where}: field '{key}' = {value!r} is outside the allowed range {bracket}{lo}, {hi}]")
+        return value
+
+    def integer(self, key, lo, hi, default=None):
+        value = self._get(key, _REQUIRED if default is None else default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{self.where}: field '{key}' must be an integer, got {value!r}")
+        if not lo <= value <= hi:
+            raise ConfigError(f"{self.where}: field '{key}' = {value} is outside the allowed range [{lo}, {hi}]")
+        return value
+
+    def numbers(self, key, lo=-math.inf, hi=math.inf):
+        value = self._get(key, _REQUIRED)
+        if not isinstance(value, list) or not value:
+            raise ConfigError(f"{self.where}: field '{key}' must be a non-empty list of numbers")
+        out = []
+        for i, v in enumerate(value):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)) or not lo <= v <= hi:
+                raise ConfigError(f"{self.where}: field '{key}[{i}]' = {v!r} must be a finite number in [{lo}, {hi}]")
+            out.append(float(v))
+        return np.array(out)
+
+    def choice(self, key, choices, default):
+        value = self._get(key, default)
+        if value not in choices:
+            raise ConfigError(f"{self.where}: field '{key}' = {value!r} must be one of {list(choices)}")
+        return value
+
+    def section(self, key):
+        return _Section(self._get(key, _REQUIRED), f"{self.where}.{key}")
+
+
+_REQUIRED = object()
+
+
+def _airfoil(sec: _Section, base_dir: Path):
+    kind = sec.choice("type", ("analytic", "table", "table_file"), _REQUIRED)
+    try:
+        if kind == "analytic":
+            return AnalyticPolar(sec.number("cl0", default=0.0), sec.number("cl_alpha_per_rad", 0, 20, default=2 * math.pi),
+                                 sec.number("cd0", 0, 1, default=0.005), sec.number("cd1_per_rad", -1, 1, default=0.0),
+                                 sec.number("cd2_per_rad2", 0, 10, default=0.5))
+        if kind == "table":
+            return TablePolar(np.radians(sec.numbers("alpha_deg", -180, 180)), sec.numbers("cl", -5, 5),
+                              sec.numbers("cd", 0, 5), source=sec.where)
+        path = Path(str(sec._get("path", _REQUIRED)))
+        if not path.is_absolute():
+            path = base_dir / path
+        if not path.exists():
+            raise ConfigError(f"{sec.where}: field 'path' = {str(path)!r} does not exist")
+        return load_polar_file(path)
+    except PolarTableError as exc:
+        raise ConfigError(f"{sec.where}: {exc}") from exc
+
+
+def rotor_from_dict(data, where: str, base_dir: Path) -> Rotor:
+    sec = _Section(data, where)
+    blades = sec.integer("blades", 1, 20)
+    radius = sec.number("radius_m", 0, 20, lo_open=True)
+    hub = sec.number("hub_radius_m", 0, radius, lo_open=True)
+    if hub >= radius:
+        raise ConfigError(f"{where}: field 'hub_radius_m' = {hub} must be < radius_m = {radius}")
+    if "r_m" in sec.data:
+        r = sec.numbers("r_m", 0, radius)
+        chord = sec.numbers("chord_m", 0, 10)
+        twist = sec.numbers("twist_deg", -90, 90)
+        if not len(r) == len(chord) == len(twist):
+            raise ConfigError(f"{where}: r_m, chord_m and twist_deg must have equal lengths "
+                              f"(got {len(r)}, {len(chord)}, {len(twist)})")
+        if np.any(np.diff(r) <= 0):
+            raise ConfigError(f"{where}: field 'r_m' must be strictly increasing")
+    else:
+        n = sec.integer("num_stations", 3, 200)
+        chord_ends = sec.numbers("chord_m", 0, 10)
+        twist_ends = sec.numbers("twist_deg", -90, 90)
+        if len(chord_ends) != 2 or len(twist_ends) != 2:
+            raise ConfigError(f"{where}: with 'num_stations', 'chord_m' and 'twist_deg' are [root, tip] pairs")
+        r = np.linspace(hub, radius, n)
+        chord = np.linspace(*chord_ends, n)
+        twist = np.linspace(*twist_ends, n)
+    if len(r) < 3:
+        raise ConfigError(f"{where}: at least 3 stations are needed, got {len(r)}")
+    if np.any(chord <= 0):
+        raise ConfigError(f"{where}: field 'chord_m' must be > 0 at every station")
+    integration = sec.choice("integration", ("trapezoid", "rectangle"), "trapezoid")
+    if integration == "rectangle" and not np.allclose(np.diff(r), r[1] - r[0]):
+        raise ConfigError(f"{where}: integration 'rectangle' needs uniformly spaced r_m")
+    return Rotor(blades, radius, hub, r, chord, np.radians(twist), _airfoil(sec.section("airfoil"), base_dir),
+                 tip_loss=sec.choice("tip_loss", ("prandtl", "none"), "prandtl") == "prandtl",
+                 hub_loss=sec.choice("hub_loss", ("prandtl", "none"), "prandtl") == "prandtl",
+                 integration=integration)
+
+
+def load_rotor(path) -> Rotor:
+    path = Path(path)
+    return rotor_from_dict(_read_yaml(path), str(path), path.parent)
+
+
+def _read_yaml(path: Path):
+    if not path.exists():
+        raise ConfigError(f"{path}: file not found")
+    try:
+        with open(path) as fh:
+            return yaml.safe_load(fh)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+
+
+def aircraft_from_dict(data, where: str, base_dir: Path) -> Aircraft:
+    top = _Section(data, where)
+    wing = top.section("wing")
+    limits = top.section("limits")
+    mission = top.section("mission")
+    return Aircraft(
+        name=str(top._get("name", Path(where).stem)),
+        mass_kg=top.number("mass_kg", 0, 1e5, lo_open=True),
+        pitch_inertia_kg_m2=top.number("pitch_inertia_kg_m2", 0, 1e7, lo_open=True),
+        gravity_m_s2=top.number("gravity_m_s2", 0, 30, lo_open=True, default=9.81),
+        wing=Wing(wing.number("area_m2", 0, 1000, lo_open=True), wing.number("aspect_ratio", 0, 100, lo_open=True),
+                  wing.number("oswald_efficiency", 0, 1, lo_open=True), wing.number("zero_lift_drag_coefficient", 0, 1),
+                  wing.number("lift_slope_per_rad", 0, 20), wing.number("incidence_rad", -0.5, 0.5)),
+        lift_rotor=rotor_from_dict(top._get("lift_rotor", _REQUIRED), f"{where}.lift_rotor", base_dir),
+        cruise_rotor=rotor_from_dict(top._get("cruise_rotor", _REQUIRED), f"{where}.cruise_rotor", base_dir),
+        lift_rotors_per_group=top.integer("lift_rotors_per_group", 1, 16),
+        front_arm_m=top.number("front_arm_m", 0, 50),
+        rear_arm_m=top.number("rear_arm_m", 0, 50),
+        limits=Limits(limits.number("lift_power_max_w", 0, 1e8, lo_open=True),
+                      limits.number("cruise_power_max_w", 0, 1e8, lo_open=True),
+                      limits.number("pitch_max_rad", 0, 1.5, lo_open=True),
+                      limits.number("rotor_speed_max_rad_s", 0, 1e4, lo_open=True, default=400.0)),
+        mission=Mission(mission.number("initial_speed_m_s", 0, 10, lo_open=True),
+                        mission.number("altitude_m", 0, 11000),
+                        mission.number("final_speed_m_s", 0, 200, lo_open=True)),
+        source=where,
+    )
+
+
+def load_aircraft(path=None) -> Aircraft:
+    path = Path(path) if path else DEFAULT_CONFIG
+    return aircraft_from_dict(_read_yaml(path), str(path), path.parent)

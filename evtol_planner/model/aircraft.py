@@ -1,0 +1,115 @@
+"""The aircraft: mass properties, wing, rotor groups, limits; and the numeric evaluation of
+the full model (BEM of all three rotors + eqs 1–6) used by the simulator and re-simulation."""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .atmosphere import density_kg_m3
+from .bem import Rotor, rotor_loads
+from .dynamics import RotorForces, rotor_axial_speeds_m_s, state_derivative
+from .wing import Wing
+
+
+@dataclass(frozen=True)
+class Limits:
+    lift_power_max_w: float       # per lift rotor
+    cruise_power_max_w: float
+    pitch_max_rad: float
+    rotor_speed_max_rad_s: float  # a generous mechanical bound for the optimizer and the sim
+
+
+@dataclass(frozen=True)
+class Mission:
+    initial_speed_m_s: float
+    altitude_m: float
+    final_speed_m_s: float
+
+
+@dataclass(frozen=True)
+class Aircraft:
+    name: str
+    mass_kg: float
+    pitch_inertia_kg_m2: float
+    gravity_m_s2: float
+    wing: Wing
+    lift_rotor: Rotor
+    cruise_rotor: Rotor
+    lift_rotors_per_group: int
+    front_arm_m: float
+    rear_arm_m: float
+    limits: Limits
+    mission: Mission
+    source: str = ""
+
+    def with_changes(self, mass_kg=None, lift_rotor_diameter_m=None, cruise_rotor_diameter_m=None):
+        """A copy with another mass or rotor diameters (0/None keeps the configured value)."""
+        out = self
+        if mass_kg:
+            out = replace(out, mass_kg=float(mass_kg))
+        if lift_rotor_diameter_m:
+            out = replace(out, lift_rotor=out.lift_rotor.with_radius(0.5 * lift_rotor_diameter_m))
+        if cruise_rotor_diameter_m:
+            out = replace(out, cruise_rotor=out.cruise_rotor.with_radius(0.5 * cruise_rotor_diameter_m))
+        return out
+
+    def initial_state(self, altitude_m=None):
+        h = self.mission.altitude_m if altitude_m is None else altitude_m
+        return np.array([self.mission.initial_speed_m_s, 0.0, 0.0, 0.0, 0.0, h])
+
+    def disk_loading_n_m2(self, rotor: Rotor):
+        """m g / (π r²), as in the paper's Fig 6."""
+        return self.mass_kg * self.gravity_m_s2 / (np.pi * rotor.radius_m**2)
+
+
+@dataclass(frozen=True)
+class ModelOutputs:
+    derivative: np.ndarray       # (6,) or (..., 6)
+    power_w: np.ndarray          # total power of all rotors
+    rotor_power_w: np.ndarray    # (..., 3) one rotor of each group
+    rotor_thrust_n: np.ndarray   # (..., 3)
+    rotor_torque_nm: np.ndarray  # (..., 3)
+    alpha_rad: np.ndarray
+    lift_n: np.ndarray
+
+
+def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s) -> ModelOutputs:
+    """Numeric model: bracketed BEM for the three rotors then eqs 1–6.
+    ``state`` (..., 6), ``rotor_speeds_rad_s`` (..., 3) ordered front, rear, cruise."""
+    state = np.asarray(state, dtype=float)
+    speeds = np.asarray(rotor_speeds_rad_s, dtype=float)
+    u, w, h = state[..., 0], state[..., 1], state[..., 5]
+    rho = density_kg_m3(h)
+    vx_front, vx_rear, vx_cruise = rotor_axial_speeds_m_s(u, w)
+    # Both lift groups share one geometry: solve them together (one vectorized search).
+    lift = rotor_loads(aircraft.lift_rotor, np.stack([speeds[..., 0], speeds[..., 1]], -1),
+                       np.stack([vx_front, vx_rear], -1), rho[..., None] if np.ndim(rho) else rho)
+    cruise = rotor_loads(aircraft.cruise_rotor, speeds[..., 2], vx_cruise, rho)
+    forces = RotorForces(lift.thrust_n[..., 0], lift.thrust_n[..., 1], cruise.thrust_n,
+                         lift.power_w[..., 0], lift.power_w[..., 1], cruise.power_w)
+    derivative, extras = state_derivative(aircraft, tuple(state[..., i] for i in range(6)), forces)
+    return ModelOutputs(
+        derivative=np.stack(derivative, -1),
+        power_w=extras["power_w"],
+        rotor_power_w=np.stack([forces.power_front_w, forces.power_rear_w, forces.power_cruise_w], -1),
+        rotor_thrust_n=np.stack([forces.thrust_front_n, forces.thrust_rear_n, forces.thrust_cruise_n], -1),
+        rotor_torque_nm=np.stack([lift.torque_nm[..., 0], lift.torque_nm[..., 1], cruise.torque_nm], -1),
+        alpha_rad=extras["alpha_rad"], lift_n=extras["lift_n"])
+
+
+def hover_trim(aircraft: Aircraft, altitude_m=None):
+    """Lift-rotor speed at which the 8 lift rotors carry the weight at zero speed (bisection on
+    thrust, monotone in Ω). Returns (omega_rad_s, thrust_n, power_w) of one rotor."""
+    h = aircraft.mission.altitude_m if altitude_m is None else altitude_m
+    rho = float(density_kg_m3(h))
+    needed = aircraft.mass_kg * aircraft.gravity_m_s2 / (2 * aircraft.lift_rotors_per_group)
+    lo, hi = 0.0, aircraft.limits.rotor_speed_max_rad_s
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if float(rotor_loads(aircraft.lift_rotor, mid, 0.0, rho).thrust_n) < needed:
+            lo = mid
+        else:
+            hi = mid
+    loads = rotor_loads(aircraft.lift_rotor, hi, 0.0, rho)
+    return hi, float(loads.thrust_n), float(loads.power_w)

@@ -1,0 +1,119 @@
+"""Airfoil section polars: lift and drag coefficients versus angle of attack.
+
+Two kinds, both smooth so that the optimizer sees continuous derivatives:
+- ``AnalyticPolar``: Cl = cl0 + cl_alpha·α, Cd = cd0 + cd1·α + cd2·α² (the paper's code:
+  Cl = 2πα, Cd = 0.005 + 0.5α², no stall);
+- ``TablePolar``: a table (α, Cl, Cd) interpolated by a C² cubic B-spline. The numeric back
+  end evaluates it with scipy's BSpline, the CasADi back end with ``casadi.bspline`` built from
+  the very same knots and coefficients, so both agree to rounding.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class AnalyticPolar:
+    cl0: float = 0.0
+    cl_alpha_per_rad: float = 2.0 * np.pi
+    cd0: float = 0.005
+    cd1_per_rad: float = 0.0
+    cd2_per_rad2: float = 0.5
+
+    def coefficients(self, alpha_rad, ops):
+        """(Cl, Cd) at α."""
+        cl = self.cl0 + self.cl_alpha_per_rad * alpha_rad
+        cd = self.cd0 + self.cd1_per_rad * alpha_rad + self.cd2_per_rad2 * alpha_rad**2
+        return cl, cd
+
+
+class PolarTableError(ValueError):
+    pass
+
+
+@dataclass(frozen=True, eq=False)
+class TablePolar:
+    alpha_rad: np.ndarray
+    cl: np.ndarray
+    cd: np.ndarray
+    source: str = "table"
+    _splines: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        alpha, cl, cd = (np.asarray(v, dtype=float) for v in (self.alpha_rad, self.cl, self.cd))
+        where = f"airfoil table ({self.source})"
+        if not (alpha.ndim == cl.ndim == cd.ndim == 1):
+            raise PolarTableError(f"{where}: alpha, cl and cd must be 1-D lists")
+        if not (len(alpha) == len(cl) == len(cd)):
+            raise PolarTableError(
+                f"{where}: alpha, cl, cd must have equal lengths (got {len(alpha)}, {len(cl)}, {len(cd)})")
+        if len(alpha) < 4:
+            raise PolarTableError(f"{where}: needs at least 4 rows for a cubic spline, got {len(alpha)}")
+        for name, values in (("alpha", alpha), ("cl", cl), ("cd", cd)):
+            if not np.all(np.isfinite(values)):
+                raise PolarTableError(f"{where}: field '{name}' contains NaN or inf")
+        if np.any(np.diff(alpha) <= 0):
+            bad = int(np.argmax(np.diff(alpha) <= 0))
+            raise PolarTableError(
+                f"{where}: field 'alpha' must be strictly increasing (row {bad + 1} → {bad + 2})")
+        if np.any(cd <= 0):
+            raise PolarTableError(f"{where}: field 'cd' must be > 0 everywhere")
+        from scipy.interpolate import make_interp_spline
+
+        object.__setattr__(self, "alpha_rad", alpha)
+        object.__setattr__(self, "cl", cl)
+        object.__setattr__(self, "cd", cd)
+        object.__setattr__(self, "_splines", (make_interp_spline(alpha, cl, k=3),
+                                              make_interp_spline(alpha, cd, k=3)))
+        object.__setattr__(self, "_casadi_functions", None)
+
+    @property
+    def alpha_range_rad(self):
+        return float(self.alpha_rad[0]), float(self.alpha_rad[-1])
+
+    def _casadi(self):
+        if self._casadi_functions is None:
+            import casadi as ca
+
+            a = ca.MX.sym("alpha")
+            outs = [ca.bspline(a, ca.DM(s.c).T, [list(s.t)], [3], 1, {}) for s in self._splines]
+            object.__setattr__(self, "_casadi_functions",
+                               ca.Function("airfoil_polar", [a], outs, ["alpha"], ["cl", "cd"]))
+        return self._casadi_functions
+
+    def coefficients(self, alpha_rad, ops):
+        """(Cl, Cd) at α, clamped to the table's α range (a full −180°..180° table never clamps)."""
+        lo, hi = self.alpha_range_rad
+        a = ops.fmin(ops.fmax(alpha_rad, lo), hi)
+        if ops.name == "numpy":
+            return self._splines[0](a), self._splines[1](a)
+        fn = self._casadi()
+        n = a.shape[0]
+        cl, cd = fn.map(n)(a.T)
+        return cl.T, cd.T
+
+
+def load_polar_file(path) -> TablePolar:
+    """Reads a whitespace/comma separated table with columns alpha_deg cl cd (# comments)."""
+    rows = []
+    with open(path) as fh:
+        for line_number, line in enumerate(fh, 1):
+            text = line.split("#", 1)[0].replace(",", " ").strip()
+            if not text:
+                continue
+            parts = text.split()
+            try:
+                values = [float(p) for p in parts[:3]]
+            except ValueError:
+                if not rows:  # a header line
+                    continue
+                raise PolarTableError(f"{path}:{line_number}: expected numbers 'alpha_deg cl cd', got {line.strip()!r}")
+            if len(values) < 3:
+                raise PolarTableError(f"{path}:{line_number}: expected 3 columns 'alpha_deg cl cd'")
+            rows.append(values)
+    if not rows:
+        raise PolarTableError(f"{path}: no rows found")
+    data = np.array(rows)
+    return TablePolar(np.radians(data[:, 0]), data[:, 1], data[:, 2], source=str(path))

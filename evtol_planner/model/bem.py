@@ -1,0 +1,223 @@
+"""Blade-element-momentum rotor model after Ruh & Hwang (paper ref 27; paper eqs 14–18, Table 2).
+
+Structure follows the usual BEM split:
+- ``Rotor``: blade geometry at radial stations (and how loads are integrated);
+- ``inflow_residual``: the residual R(φ) of eq 14, zero at the inflow angle φ of each station;
+- ``station_loads``: thrust and torque per unit span at a given φ (blade-element relations of
+  Table 2, with the induced velocities of eqs 15–16);
+- ``solve_inflow_angle``: the numeric solve, a vectorized bracketed (Illinois regula-falsi)
+  search on φ ∈ (0, π/2) that cannot fail to converge; the CasADi back end instead makes φ an
+  NLP variable with R(φ) = 0 as an equality constraint (see ``evtol_planner.ocp``).
+Every function is written over an array namespace ``ops`` (numpy or CasADi), stations along
+the last numpy axis / the rows of a CasADi column.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .backend import NUMPY
+
+PHI_EPS = 1e-7  # keeps sin φ away from 0 at the bracket ends
+
+
+@dataclass(frozen=True, eq=False)
+class Rotor:
+    """One rotor: B blades, tip radius R, stations r (hub..tip) with chord and twist."""
+
+    blades: int
+    radius_m: float
+    hub_radius_m: float
+    r_m: np.ndarray
+    chord_m: np.ndarray
+    twist_rad: np.ndarray
+    airfoil: object
+    tip_loss: bool = True
+    hub_loss: bool = True
+    integration: str = "trapezoid"   # or "rectangle"
+
+    def __post_init__(self):
+        for name in ("r_m", "chord_m", "twist_rad"):
+            object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float))
+
+    @property
+    def evaluated(self) -> np.ndarray:
+        """Indices of the stations where loads are evaluated. ``trapezoid`` takes zero load at
+        the hub and tip stations (where the Prandtl factor is 0), so only interior ones count."""
+        n = len(self.r_m)
+        return np.arange(1, n - 1) if self.integration == "trapezoid" else np.arange(n)
+
+    @property
+    def num_evaluated(self) -> int:
+        return len(self.evaluated)
+
+    def normalized_stations(self):
+        """(r/R, chord, twist, weight/R) at the evaluated stations; weights integrate over r."""
+        r = self.r_m
+        if self.integration == "trapezoid":
+            weights = 0.5 * (r[2:] - r[:-2])
+        else:
+            weights = np.full(len(r), r[1] - r[0])
+        idx = self.evaluated
+        return r[idx] / self.radius_m, self.chord_m[idx], self.twist_rad[idx], weights / self.radius_m
+
+    def with_radius(self, radius_m: float) -> "Rotor":
+        """The same blade scaled radially to a new tip radius (chord and twist kept)."""
+        s = radius_m / self.radius_m
+        return Rotor(self.blades, radius_m, self.hub_radius_m * s, self.r_m * s, self.chord_m,
+                     self.twist_rad, self.airfoil, self.tip_loss, self.hub_loss, self.integration)
+
+
+@dataclass(frozen=True)
+class StationGeometry:
+    """Station arrays of a rotor at a (possibly symbolic) tip radius."""
+
+    r: object
+    chord: object
+    twist: object
+    weight: object
+    radius: object
+    hub_radius: object
+    blades: int
+
+
+def station_geometry(rotor: Rotor, radius_m=None, column=False) -> StationGeometry:
+    """Geometry at tip radius ``radius_m`` (default: the rotor's own). ``column`` returns CasADi
+    column vectors (for symbolic radius)."""
+    radius = rotor.radius_m if radius_m is None else radius_m
+    r_norm, chord, twist, w_norm = rotor.normalized_stations()
+    if column:
+        import casadi as ca
+
+        r_norm, chord, twist, w_norm = (ca.DM(v) for v in (r_norm, chord, twist, w_norm))
+    hub = rotor.hub_radius_m / rotor.radius_m * radius
+    return StationGeometry(r_norm * radius, chord, twist, w_norm * radius, radius, hub, rotor.blades)
+
+
+def blade_solidity(blades, chord_m, r_m, ops=NUMPY):
+    """Eq 17, σ = B c / (2π r)."""
+    return blades * chord_m / (2.0 * ops.pi * r_m)
+
+
+def prandtl_loss_factor(phi, geom: StationGeometry, tip_loss: bool, hub_loss: bool, ops=NUMPY):
+    """Prandtl tip and hub loss F = F_tip·F_hub, F = (2/π) acos(exp(−f)),
+    f_tip = B/2 (R − r)/(r sin φ), f_hub = B/2 (r − R_hub)/(R_hub sin φ)."""
+    sin_phi = ops.fabs(ops.sin(phi))
+    factor = 1.0
+    if tip_loss:
+        f_tip = 0.5 * geom.blades * (geom.radius - geom.r) / (geom.r * sin_phi)
+        factor = factor * (2.0 / ops.pi) * ops.arccos(ops.exp(-f_tip))
+    if hub_loss:
+        f_hub = 0.5 * geom.blades * (geom.r - geom.hub_radius) / (geom.hub_radius * sin_phi)
+        factor = factor * (2.0 / ops.pi) * ops.arccos(ops.exp(-f_hub))
+    return factor
+
+
+def _section_state(phi, omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry, ops):
+    vt = omega_rad_s * geom.r                     # eq 18 at each station, V_θ = Ω r
+    sigma = blade_solidity(geom.blades, geom.chord, geom.r, ops)
+    alpha = geom.twist - phi
+    cl, cd = rotor.airfoil.coefficients(alpha, ops)
+    c_x = cl * ops.cos(phi) - cd * ops.sin(phi)       # axial (thrust) coefficient
+    c_theta = cl * ops.sin(phi) + cd * ops.cos(phi)   # tangential (torque) coefficient
+    loss = prandtl_loss_factor(phi, geom, rotor.tip_loss, rotor.hub_loss, ops)
+    return vt, sigma, c_x, c_theta, loss
+
+
+def inflow_residual(phi, omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry, ops=NUMPY):
+    """Eq 14 multiplied by V_θ (Ruh & Hwang's form, with the loss factor F):
+    R(φ) = V_θ (σ C_x − 4F sin²φ) + V_x (4F sin φ cos φ + σ C_θ). Units m/s."""
+    vt, sigma, c_x, c_theta, loss = _section_state(phi, omega_rad_s, axial_speed_m_s, rotor, geom, ops)
+    sin_phi, cos_phi = ops.sin(phi), ops.cos(phi)
+    return (vt * (sigma * c_x - 4.0 * loss * sin_phi**2)
+            + axial_speed_m_s * (4.0 * loss * sin_phi * cos_phi + sigma * c_theta))
+
+
+def station_loads(phi, omega_rad_s, axial_speed_m_s, density_kg_m3, rotor: Rotor,
+                  geom: StationGeometry, ops=NUMPY):
+    """Thrust and torque per unit span (N/m, N·m/m) at inflow angle φ.
+
+    Induced velocities from eqs 15–16 (with loss factor F): with D = 4F sin φ cos φ + σ C_θ,
+    u_x = 4F V_θ sin²φ / D and u_θ = 2σ C_θ V_θ / D; resultant W² = u_x² + (V_θ − u_θ/2)²;
+    blade-element rows of Table 2: dT = ½ρW²Bc C_x dr, dQ = ½ρW²Bc C_θ r dr.
+    At the root of R(φ) these equal the momentum rows of Table 2."""
+    vt, sigma, c_x, c_theta, loss = _section_state(phi, omega_rad_s, axial_speed_m_s, rotor, geom, ops)
+    sin_phi, cos_phi = ops.sin(phi), ops.cos(phi)
+    denominator = 4.0 * loss * sin_phi * cos_phi + sigma * c_theta
+    u_axial = 4.0 * loss * vt * sin_phi**2 / denominator
+    u_tangential = 2.0 * sigma * c_theta * vt / denominator
+    w_squared = u_axial**2 + (vt - 0.5 * u_tangential) ** 2
+    per_span = 0.5 * density_kg_m3 * w_squared * geom.blades * geom.chord
+    return per_span * c_x, per_span * c_theta * geom.r
+
+
+def integrate_loads(thrust_per_span, torque_per_span, geom: StationGeometry, ops=NUMPY):
+    """Thrust and torque of the rotor from the station loads and integration weights."""
+    return ops.sum_stations(thrust_per_span * geom.weight), ops.sum_stations(torque_per_span * geom.weight)
+
+
+@dataclass(frozen=True)
+class RotorLoads:
+    thrust_n: np.ndarray
+    torque_nm: np.ndarray
+    power_w: np.ndarray
+    phi_rad: np.ndarray
+
+
+def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,
+                       tolerance_rad=1e-13, max_iterations=100):
+    """Root of R(φ) per station by a bracketed Illinois regula-falsi search, vectorized.
+
+    Bracket (0, π/2) (propeller/hover state). Where R has no sign change there (e.g. a
+    windmilling rotor) the bracket (−π/2, 0) is used. The bracket always shrinks around a sign
+    change, so the search cannot diverge. Stations with V_θ = V_x = 0 return φ = π/4 (loads 0).
+    ``omega_rad_s`` and ``axial_speed_m_s`` broadcast against the leading axes."""
+    omega = np.asarray(omega_rad_s, dtype=float)[..., None]
+    vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
+    shape = np.broadcast_shapes(omega.shape, vx.shape, np.shape(geom.r))
+
+    def residual(phi):
+        return inflow_residual(phi, omega, vx, rotor, geom)
+
+    lo = np.full(shape, PHI_EPS)
+    hi = np.full(shape, 0.5 * np.pi - PHI_EPS)
+    f_lo, f_hi = residual(lo), residual(hi)
+    no_root = np.sign(f_lo) * np.sign(f_hi) > 0
+    if np.any(no_root):
+        alt_lo = np.where(no_root, -0.5 * np.pi + PHI_EPS, lo)
+        alt_hi = np.where(no_root, -PHI_EPS, hi)
+        alt_flo, alt_fhi = residual(alt_lo), residual(alt_hi)
+        use_alt = no_root & (np.sign(alt_flo) * np.sign(alt_fhi) <= 0)
+        lo, hi = np.where(use_alt, alt_lo, lo), np.where(use_alt, alt_hi, hi)
+        f_lo, f_hi = np.where(use_alt, alt_flo, f_lo), np.where(use_alt, alt_fhi, f_hi)
+    a, fa, b, fb = lo, f_lo, hi, f_hi
+    phi = 0.5 * (a + b)
+    for _ in range(max_iterations):
+        denom = fb - fa
+        secant = b - fb * (b - a) / np.where(denom == 0.0, 1.0, denom)
+        inside = (denom != 0.0) & (secant > np.minimum(a, b)) & (secant < np.maximum(a, b))
+        c = np.where(inside, secant, 0.5 * (a + b))
+        fc = residual(c)
+        opposite = np.sign(fc) * np.sign(fb) < 0
+        # Illinois: keep the bracket; halve the stale end's value when it is retained.
+        a_new = np.where(opposite, b, a)
+        fa_new = np.where(opposite, fb, 0.5 * fa)
+        a, fa, b, fb = a_new, fa_new, c, fc
+        phi = c
+        if np.all((np.abs(b - a) < tolerance_rad) | (fc == 0.0)):
+            break
+    degenerate = (np.abs(omega) * np.ones(shape) == 0.0) & (np.abs(vx) * np.ones(shape) == 0.0)
+    return np.where(degenerate, 0.25 * np.pi, phi)
+
+
+def rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, density_kg_m3, radius_m=None) -> RotorLoads:
+    """Numeric BEM of one rotor: thrust, torque, power P = QΩ and the station inflow angles."""
+    geom = station_geometry(rotor, radius_m)
+    phi = solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor, geom)
+    omega = np.asarray(omega_rad_s, dtype=float)[..., None]
+    vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
+    rho = np.asarray(density_kg_m3, dtype=float)[..., None]
+    dt, dq = station_loads(phi, omega, vx, rho, rotor, geom)
+    thrust, torque = integrate_loads(dt, dq, geom)
+    return RotorLoads(thrust, torque, torque * np.asarray(omega_rad_s, dtype=float), phi)

@@ -1,0 +1,86 @@
+"""3-DOF longitudinal flight dynamics, paper eqs 1–6, with rotor forces eqs 19–21 and the
+energy state of eq 24. State x = [u, w, θ, q, x, h] (h altitude, up positive: ḣ = −ż)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .atmosphere import density_kg_m3
+from .backend import NUMPY
+from .wing import wing_forces_body_n
+
+STATE_NAMES = ("u_m_s", "w_m_s", "theta_rad", "q_rad_s", "x_m", "h_m")
+ROTOR_GROUPS = ("lift_front", "lift_rear", "cruise")
+
+
+@dataclass(frozen=True)
+class RotorForces:
+    """Thrust (N) and shaft power (W) of ONE rotor of each group."""
+
+    thrust_front_n: object
+    thrust_rear_n: object
+    thrust_cruise_n: object
+    power_front_w: object
+    power_rear_w: object
+    power_cruise_w: object
+
+
+def rotor_axial_speeds_m_s(u_m_s, w_m_s):
+    """Axial inflow seen by the rotors: the cruise rotor sees u, the lift rotors (thrust along
+    −z body) see −w (climb, w < 0, is inflow into the lift rotor disks)."""
+    return -w_m_s, -w_m_s, u_m_s
+
+
+def propulsive_forces(aircraft, rotors: RotorForces):
+    """Eqs 19–21: F_px = T_cruise; F_pz = −n(T_1 + T_2) (thrust up, along −z body: the paper's
+    eq 20 sign is a typo, its code has the minus); M_p = n(T_1 L_1 − T_2 L_2)."""
+    n = aircraft.lift_rotors_per_group
+    force_x = rotors.thrust_cruise_n
+    force_z = -n * (rotors.thrust_front_n + rotors.thrust_rear_n)
+    moment = n * (rotors.thrust_front_n * aircraft.front_arm_m - rotors.thrust_rear_n * aircraft.rear_arm_m)
+    return force_x, force_z, moment
+
+
+def total_power_w(aircraft, rotors: RotorForces):
+    """Eq 24 right-hand side: Ė = P_lift + P_cruise over all rotors."""
+    n = aircraft.lift_rotors_per_group
+    return n * (rotors.power_front_w + rotors.power_rear_w) + rotors.power_cruise_w
+
+
+def state_derivative(aircraft, state, rotors: RotorForces, mass_kg=None, ops=NUMPY):
+    """Eqs 1–6. ``state`` is a sequence (u, w, θ, q, x, h); returns (ẋ tuple, extras dict)."""
+    u, w, theta, q, _x, h = state
+    m = aircraft.mass_kg if mass_kg is None else mass_kg
+    g = aircraft.gravity_m_s2
+    rho = density_kg_m3(h, ops)
+    fax, faz, lift, drag, alpha = wing_forces_body_n(aircraft.wing, u, w, rho, ops)
+    fpx, fpz, moment = propulsive_forces(aircraft, rotors)
+    sin_t, cos_t = ops.sin(theta), ops.cos(theta)
+    du = -q * w - g * sin_t + (fax + fpx) / m            # eq 1
+    dw = q * u + g * cos_t + (faz + fpz) / m             # eq 2
+    dtheta = q                                           # eq 3
+    dq = moment / aircraft.pitch_inertia_kg_m2           # eq 4 (no aerodynamic moment)
+    dx = u * cos_t + w * sin_t                           # eq 5
+    dh = u * sin_t - w * cos_t                           # eq 6 (ż there is climb, h up here)
+    extras = {"alpha_rad": alpha, "lift_n": lift, "drag_n": drag, "density_kg_m3": rho,
+              "power_w": total_power_w(aircraft, rotors)}
+    return (du, dw, dtheta, dq, dx, dh), extras
+
+
+def horizontal_speed_m_s(u, w, theta, ops=NUMPY):
+    """Earth-frame horizontal speed ẋ (eq 5)."""
+    return u * ops.cos(theta) + w * ops.sin(theta)
+
+
+def transition_efficiency(mass_kg, gravity_m_s2, initial_state, final_state, energy_j):
+    """Eq 25: η = (½ m ΔV² + m g Δh) / E, with V the earth-frame speed."""
+    def speed_sq(s):
+        u, w, theta = s[0], s[1], s[2]
+        vx = u * np.cos(theta) + w * np.sin(theta)
+        vh = u * np.sin(theta) - w * np.cos(theta)
+        return vx**2 + vh**2
+
+    delta_ke = 0.5 * mass_kg * (speed_sq(final_state) - speed_sq(initial_state))
+    delta_pe = mass_kg * gravity_m_s2 * (final_state[5] - initial_state[5])
+    return (delta_ke + delta_pe) / energy_j

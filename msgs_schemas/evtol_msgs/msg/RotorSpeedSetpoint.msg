@@ -1,0 +1,5 @@
+# Commanded rotor speeds (one rotor of each group), rad/s.
+std_msgs/Header header
+float64 lift_front_rad_s
+float64 lift_rear_rad_s
+float64 cruise_rad_s
