@@ -20,7 +20,7 @@ lift_rotor:
   blades: 2                      # code
   radius_m: 1.6                  # code: rotor_diameter=3.2 (the paper's "radius 3.2 m")
   hub_radius_m: 0.32             # code: 0.2 R
-  num_stations: 30               # code
+  num_stations: 16               # 14 evaluated; hover thrust -3 %, power -4 % vs 60 stations (docs/model.md)
   chord_m: [0.30, 0.20]          # code: root, tip, linear
   twist_deg: [30, 10]            # suits the NACA 4412 polar (docs/model.md)
   airfoil: {type: table_file, path: airfoils/naca4412_re1p5e6.csv}
@@ -31,7 +31,7 @@ cruise_rotor:
   blades: 6                      # code
   radius_m: 1.425                # code: rotor_diameter=2.85
   hub_radius_m: 0.285
-  num_stations: 30
+  num_stations: 16
   chord_m: [0.30, 0.20]
   twist_deg: [50, 20]                # suits the NACA 4412 polar (docs/model.md)
   airfoil: {type: table_file, path: airfoils/naca4412_re1p5e6.csv}

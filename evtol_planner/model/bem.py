@@ -20,6 +20,16 @@ import numpy as np
 from .backend import NUMPY
 
 PHI_EPS = 1e-7  # keeps sin φ away from 0 at the bracket ends
+SPEED_FLOOR_RAD_S = 2.0  # below this the aerodynamic rotor speed is smoothly floored (see below)
+
+
+def aerodynamic_speed_rad_s(omega_rad_s, ops=NUMPY):
+    """Rotor speed seen by the blade sections: Ω itself for Ω ≥ Ω_f = 2 rad/s, and the C¹ blend
+    (Ω² + Ω_f²)/(2Ω_f) ≥ Ω_f/2 below. A stopped rotor (the paper's final lift power = 0) then
+    keeps a well-posed inflow angle (at Ω = 0 eq 14 degenerates to V_x·D = 0, where the induced
+    velocities are 0/0); shaft power still uses the true Ω, so P = QΩ = 0 at Ω = 0."""
+    return ops.where(omega_rad_s >= SPEED_FLOOR_RAD_S, omega_rad_s,
+                     (omega_rad_s**2 + SPEED_FLOOR_RAD_S**2) / (2.0 * SPEED_FLOOR_RAD_S))
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,7 +125,7 @@ def prandtl_loss_factor(phi, geom: StationGeometry, tip_loss: bool, hub_loss: bo
 
 
 def _section_state(phi, omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry, ops):
-    vt = omega_rad_s * geom.r                     # eq 18 at each station, V_θ = Ω r
+    vt = aerodynamic_speed_rad_s(omega_rad_s, ops) * geom.r   # eq 18 at each station, V_θ = Ω r
     sigma = blade_solidity(geom.blades, geom.chord, geom.r, ops)
     alpha = geom.twist - phi
     cl, cd = rotor.airfoil.coefficients(alpha, ops)
@@ -171,7 +181,7 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
 
     Bracket (0, π/2) (propeller/hover state). Where R has no sign change there (e.g. a
     windmilling rotor) the bracket (−π/2, 0) is used. The bracket always shrinks around a sign
-    change, so the search cannot diverge. Stations with V_θ = V_x = 0 return φ = π/4 (loads 0).
+    change, so the search cannot diverge.
     ``omega_rad_s`` and ``axial_speed_m_s`` broadcast against the leading axes."""
     omega = np.asarray(omega_rad_s, dtype=float)[..., None]
     vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
@@ -207,8 +217,7 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
         phi = c
         if np.all((np.abs(b - a) < tolerance_rad) | (fc == 0.0)):
             break
-    degenerate = (np.abs(omega) * np.ones(shape) == 0.0) & (np.abs(vx) * np.ones(shape) == 0.0)
-    return np.where(degenerate, 0.25 * np.pi, phi)
+    return phi
 
 
 def rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, density_kg_m3, radius_m=None) -> RotorLoads:

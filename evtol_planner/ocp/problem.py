@@ -1,0 +1,525 @@
+"""Minimum-energy constant-altitude transition as an NLP (paper eqs 22–23, Table 3), solved by
+IPOPT through CasADi.
+
+Read in the order of the math:
+  variables     spline control points c (3×N), transition time T, states X at the nodes
+                (collocation only), BEM inflow angles Φ at every station and model evaluation;
+  dynamics      trapezoidal collocation defects X_{k+1} − X_k − Δt/2 (f_k + f_{k+1}) = 0
+                (``collocation``), or the paper's explicit-midpoint time march (``paper``);
+                BEM residual R(Φ) = 0 (eq 14) at every station and evaluation ("lifted" BEM);
+  constraints   0 ≤ P_lift ≤ P_lift,max per rotor, 0 ≤ P_cruise ≤ P_cruise,max, Ω ≥ 0,
+                |θ| ≤ θ_max, h_f = h_0, ẋ_f ≥ V_f, q_f = 0, P_lift,f = 0;
+  objective     E = ∫ P dt (eq 24), trapezoidal (collocation) / midpoint (paper).
+The problem is built once per structure (N, transcription, intervals); mass, rotor radii and
+altitude are NLP parameters, the target speed and limits are bounds, so a new request is a
+solve, not a rebuild.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, replace
+
+import casadi as ca
+import numpy as np
+
+from ..model.aircraft import Aircraft, evaluate_model, hover_trim
+from ..model.airfoil import AnalyticPolar
+from ..model.atmosphere import density_kg_m3
+from ..model.backend import CASADI
+from ..model.bem import (PHI_EPS, aerodynamic_speed_rad_s, inflow_residual, integrate_loads, rotor_loads,
+                         solve_inflow_angle, station_geometry, station_loads)
+from ..model.dynamics import RotorForces, horizontal_speed_m_s, state_derivative, transition_efficiency
+from .splines import knot_fractions, natural_spline_matrix
+
+TRANSCRIPTIONS = ("collocation", "paper")
+DEFAULT_INTERVALS = {"collocation": 60, "paper": 30}
+STATE_SCALE = np.array([50.0, 5.0, 0.1, 0.1, 500.0, 100.0])
+SPEED_SCALE_RAD_S = 100.0
+TIME_SCALE_S = 10.0
+ENERGY_SCALE_J = 1e7
+DURATION_BOUNDS_S = (2.0, 60.0)
+
+
+class RequestError(ValueError):
+    """A request field is out of range; the message names the field and the allowed range."""
+
+    def __init__(self, field, value, allowed):
+        self.field = field
+        super().__init__(f"field '{field}' = {value!r} is outside the allowed range {allowed}")
+
+
+@dataclass(frozen=True)
+class PlanRequest:
+    """What a user asks for. 0 / "" means "use the configured default"."""
+
+    final_speed_m_s: float = 0.0
+    altitude_m: float = 0.0
+    num_control_points: int = 0
+    lift_rotor_diameter_m: float = 0.0
+    cruise_rotor_diameter_m: float = 0.0
+    mass_kg: float = 0.0
+    transcription: str = ""
+    intervals: int = 0
+
+
+REQUEST_RANGES = {
+    "final_speed_m_s": (1.0, 200.0),
+    "altitude_m": (0.0, 5000.0),
+    "num_control_points": (4, 24),
+    "lift_rotor_diameter_m": (1.0, 10.0),
+    "cruise_rotor_diameter_m": (0.5, 10.0),
+    "mass_kg": (300.0, 20000.0),
+    "intervals": (10, 400),
+}
+
+
+def resolve_request(request: PlanRequest, aircraft: Aircraft) -> PlanRequest:
+    """Validates every field and fills the defaults; raises RequestError naming the field."""
+    values = {}
+    for name, (lo, hi) in REQUEST_RANGES.items():
+        value = getattr(request, name)
+        integer = isinstance(lo, int)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise RequestError(name, value, f"[{lo}, {hi}] (a number)")
+        if integer and float(value) != int(value):
+            raise RequestError(name, value, f"[{lo}, {hi}] (an integer)")
+        if not math.isfinite(value) or value < 0:
+            raise RequestError(name, value, f"0 (default) or [{lo}, {hi}]")
+        if value != 0 and not lo <= value <= hi:
+            raise RequestError(name, value, f"0 (default) or [{lo}, {hi}]")
+        values[name] = int(value) if integer else float(value)
+    transcription = request.transcription or "collocation"
+    if transcription not in TRANSCRIPTIONS:
+        raise RequestError("transcription", request.transcription, f"one of {list(TRANSCRIPTIONS)} or empty")
+    return PlanRequest(
+        final_speed_m_s=values["final_speed_m_s"] or aircraft.mission.final_speed_m_s,
+        altitude_m=values["altitude_m"] or aircraft.mission.altitude_m,
+        num_control_points=values["num_control_points"] or 8,
+        lift_rotor_diameter_m=values["lift_rotor_diameter_m"] or 2 * aircraft.lift_rotor.radius_m,
+        cruise_rotor_diameter_m=values["cruise_rotor_diameter_m"] or 2 * aircraft.cruise_rotor.radius_m,
+        mass_kg=values["mass_kg"] or aircraft.mass_kg,
+        transcription=transcription,
+        intervals=values["intervals"] or DEFAULT_INTERVALS[transcription],
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# The model at one evaluation point, on the CasADi back end
+# ----------------------------------------------------------------------------------------------
+class _GivenCoefficients:
+    """Stands in for an airfoil inside the SX node function: the section coefficients are
+    inputs there, computed outside on the flat vector α = twist − Φ (see ``polar_coefficients``),
+    so a table polar (casadi.bspline, MX only) costs one mapped call for the whole NLP."""
+
+    def __init__(self, cl, cd):
+        self.cl, self.cd = cl, cd
+
+    def coefficients(self, alpha_rad, ops):
+        return self.cl, self.cd
+
+
+def rotor_groups(aircraft: Aircraft):
+    """(rotor, slice of Φ rows) for front lift, rear lift and cruise rotors."""
+    n_l, n_c = aircraft.lift_rotor.num_evaluated, aircraft.cruise_rotor.num_evaluated
+    return ((aircraft.lift_rotor, slice(0, n_l)), (aircraft.lift_rotor, slice(n_l, 2 * n_l)),
+            (aircraft.cruise_rotor, slice(2 * n_l, 2 * n_l + n_c)))
+
+
+def build_node_function(aircraft: Aircraft) -> ca.Function:
+    """(state, Ω[3], Φ, Cl, Cd, p=[mass, R_lift, R_cruise]) → (ẋ, P per rotor[3], normalized BEM
+    residuals, α, L, T per rotor[3], Q per rotor[3]), as an SX function of one evaluation point."""
+    groups = rotor_groups(aircraft)
+    n_phi = groups[-1][1].stop
+    x = ca.SX.sym("state", 6)
+    omega = ca.SX.sym("omega", 3)
+    phi = ca.SX.sym("phi", n_phi)
+    cl = ca.SX.sym("cl", n_phi)
+    cd = ca.SX.sym("cd", n_phi)
+    p = ca.SX.sym("p", 3)
+    u, w, h = x[0], x[1], x[5]
+    rho = density_kg_m3(h, CASADI)
+    axial = (-w, -w, u)
+    radius = (p[1], p[1], p[2])
+    thrusts, torques, powers, residuals = [], [], [], []
+    for i, (rotor, rows) in enumerate(groups):
+        section = replace(rotor, airfoil=_GivenCoefficients(cl[rows], cd[rows]))
+        geom = station_geometry(rotor, radius[i], column=True)
+        vx, om, phi_g = axial[i], omega[i], phi[rows]
+        tip_speed = aerodynamic_speed_rad_s(om, CASADI) * geom.r
+        residual = inflow_residual(phi_g, om, vx, section, geom, CASADI)
+        residuals.append(residual / ca.sqrt(tip_speed**2 + vx**2 + 1.0))
+        dt, dq = station_loads(phi_g, om, vx, rho, section, geom, CASADI)
+        thrust, torque = integrate_loads(dt, dq, geom, CASADI)
+        thrusts.append(thrust)
+        torques.append(torque)
+        powers.append(torque * om)     # P = QΩ
+    forces = RotorForces(*thrusts, *powers)
+    xdot, extras = state_derivative(aircraft, [x[i] for i in range(6)], forces, mass_kg=p[0], ops=CASADI)
+    return ca.Function("node", [x, omega, phi, cl, cd, p],
+                       [ca.vertcat(*xdot), ca.vertcat(*powers), ca.vertcat(*residuals), extras["alpha_rad"],
+                        extras["lift_n"], ca.vertcat(*thrusts), ca.vertcat(*torques)],
+                       ["state", "omega", "phi", "cl", "cd", "p"],
+                       ["xdot", "power", "residual", "alpha", "lift", "thrust", "torque"])
+
+
+def polar_coefficients(aircraft: Aircraft, phi):
+    """Cl, Cd (nΦ × M, CasADi MX) at α = twist − Φ for every station and evaluation point."""
+    cl_rows, cd_rows = [], []
+    for rotor, rows in rotor_groups(aircraft):
+        twist = ca.DM(rotor.normalized_stations()[2])
+        block = phi[rows, :]
+        alpha = ca.repmat(twist, 1, block.shape[1]) - block
+        cl, cd = rotor.airfoil.coefficients(ca.vec(alpha), CASADI)
+        cl_rows.append(ca.reshape(cl, alpha.shape[0], alpha.shape[1]))
+        cd_rows.append(ca.reshape(cd, alpha.shape[0], alpha.shape[1]))
+    return ca.vertcat(*cl_rows), ca.vertcat(*cd_rows)
+
+
+# ----------------------------------------------------------------------------------------------
+# Progress reporting and cancellation through IPOPT's intermediate callback
+# ----------------------------------------------------------------------------------------------
+@dataclass
+class Progress:
+    iteration: int
+    objective: float          # energy, J
+    constraint_violation: float
+    elapsed_s: float
+
+
+class _IterationCallback(ca.Callback):
+    def __init__(self, nx, ng, np_):
+        ca.Callback.__init__(self)
+        self.nx, self.ng, self.np_ = nx, ng, np_
+        self.handler = None
+        self.construct("iteration_callback", {"enable_fd": False})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name in ("f",):
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        if name == "lam_p":
+            return ca.Sparsity.dense(self.np_)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        stop = False
+        if self.handler is not None:
+            stop = bool(self.handler(float(arg[1]), np.asarray(arg[2]).ravel()))
+        return [1 if stop else 0]
+
+
+@dataclass
+class Solution:
+    """Raw result of one solve: the plan's numbers before they are packaged (see plan.py)."""
+
+    request: PlanRequest
+    status: str
+    success: bool
+    iterations: int
+    build_time_s: float
+    solve_time_s: float
+    energy_j: float
+    duration_s: float
+    control_points_rad_s: np.ndarray  # (3, N)
+    time_s: np.ndarray
+    states: np.ndarray                # (K, 6)
+    rotor_speed_rad_s: np.ndarray     # (K, 3)
+    power_w: np.ndarray               # (K, 3) per rotor
+    alpha_rad: np.ndarray
+    lift_n: np.ndarray
+    max_bem_residual: float
+    z: np.ndarray                     # the NLP variables, for warm starts
+
+
+class TransitionProblem:
+    """One NLP structure (aircraft, N, transcription, intervals), reusable across requests."""
+
+    def __init__(self, aircraft: Aircraft, num_control_points=8, transcription="collocation", intervals=None,
+                 symbolic="sx", hessian="exact"):
+        self.symbolic = symbolic
+        self.hessian = hessian
+        if transcription not in TRANSCRIPTIONS:
+            raise RequestError("transcription", transcription, f"one of {list(TRANSCRIPTIONS)}")
+        t0 = time.perf_counter()
+        self.aircraft = aircraft
+        self.num_control_points = int(num_control_points)
+        self.transcription = transcription
+        self.intervals = int(intervals or DEFAULT_INTERVALS[transcription])
+        self.node = build_node_function(aircraft)
+        self.n_phi = self.node.size1_in(2)
+        self.all_analytic = all(isinstance(r.airfoil, AnalyticPolar) for r in (aircraft.lift_rotor, aircraft.cruise_rotor))
+        self._lock = threading.Lock()
+        self._build()
+        self.build_time_s = time.perf_counter() - t0
+
+    # -- layout of the decision vector z = [c (3N), T, X (6K, collocation only), Φ (nΦ·M)] -----
+    def _build(self):
+        ac, lim = self.aircraft, self.aircraft.limits
+        n, N = self.intervals, self.num_control_points
+        collocation = self.transcription == "collocation"
+        node_fracs = np.linspace(0.0, 1.0, n + 1)
+        # model evaluation points: the nodes (collocation) or both midpoint stages + end (paper)
+        if collocation:
+            eval_fracs = node_fracs
+        else:
+            eval_fracs = np.sort(np.concatenate([node_fracs, (node_fracs[:-1] + node_fracs[1:]) / 2]))
+        self.node_fractions, self.eval_fractions = node_fracs, eval_fracs
+        M = len(eval_fracs)
+        S = ca.DM(natural_spline_matrix(N, eval_fracs))          # Ω(τ) = S c, (M × N)
+        n_states = 6 * (n + 1) if collocation else 0
+        # Ω at every evaluation point is its own variable tied to the splines by linear
+        # constraints Ω = S c: the nonlinear model then depends only on per-point variables and
+        # T, so the Hessian of the Lagrangian is block-diagonal plus one row for T (cheap to
+        # colour and to factorize) instead of coupling every control point to every station.
+        nz = 3 * N + 1 + n_states + 3 * M + self.n_phi * M
+        # SX throughout when every polar is analytic (fast, exact Hessian by SX AD); table polars
+        # need casadi.bspline, which exists only in MX.
+        sym = ca.SX if (self.all_analytic and self.symbolic == "sx") else ca.MX
+        z = sym.sym("z", nz)
+        p = sym.sym("p", 4)    # mass, lift radius, cruise radius, initial altitude
+        c = ca.reshape(z[:3 * N], 3, N) * SPEED_SCALE_RAD_S
+        duration = z[3 * N] * TIME_SCALE_S
+        offset = 3 * N + 1
+        omega = ca.reshape(z[offset + n_states:offset + n_states + 3 * M], 3, M) * SPEED_SCALE_RAD_S
+        phi = ca.reshape(z[offset + n_states + 3 * M:], self.n_phi, M)
+        spline_defect = (omega - ca.mtimes(c, S.T)) / SPEED_SCALE_RAD_S   # Ω(τ) = S c
+        cl, cd = polar_coefficients(ac, phi)
+        dt = duration / n
+        model_p = p[:3]
+        per_group = ac.lift_rotors_per_group
+        if collocation:
+            X = ca.reshape(z[offset:offset + n_states], 6, n + 1) * ca.DM(STATE_SCALE)
+            xdot, power, residual, alpha, lift, _, _ = self.node.map(M)(X, omega, phi, cl, cd, ca.repmat(model_p, 1, M))
+            defects = (X[:, 1:] - X[:, :-1] - dt / 2 * (xdot[:, 1:] + xdot[:, :-1])) / ca.DM(STATE_SCALE)
+            total_power = per_group * (power[0, :] + power[1, :]) + power[2, :]
+            energy = ca.sum2(dt / 2 * (total_power[:-1] + total_power[1:]))
+            node_states = X
+            node_cols = list(range(M))
+            dynamics = [ca.vec(defects)]
+            pitch_rows = []
+        else:
+            X_k = ca.vertcat(ac.mission.initial_speed_m_s, 0, 0, 0, 0, p[3])
+            cols, power_cols, res_cols, alpha_cols, lift_cols, states = [], [], [], [], [], [X_k]
+            energy = 0
+            for k in range(n):
+                f1, p1, r1, a1, l1, _, _ = self.node(X_k, omega[:, 2 * k], phi[:, 2 * k], cl[:, 2 * k], cd[:, 2 * k], model_p)
+                x_mid = X_k + dt / 2 * f1
+                f2, p2, r2, _, _, _, _ = self.node(x_mid, omega[:, 2 * k + 1], phi[:, 2 * k + 1], cl[:, 2 * k + 1], cd[:, 2 * k + 1], model_p)
+                X_k = X_k + dt * f2
+                energy = energy + dt * (per_group * (p2[0] + p2[1]) + p2[2])
+                power_cols += [p1, p2]
+                res_cols += [r1, r2]
+                alpha_cols.append(a1)
+                lift_cols.append(l1)
+                states.append(X_k)
+            fN, pN, rN, aN, lN, _, _ = self.node(X_k, omega[:, 2 * n], phi[:, 2 * n], cl[:, 2 * n], cd[:, 2 * n], model_p)
+            power_cols.append(pN)
+            res_cols.append(rN)
+            alpha_cols.append(aN)
+            lift_cols.append(lN)
+            power = ca.horzcat(*power_cols)
+            residual = ca.horzcat(*res_cols)
+            alpha, lift = ca.horzcat(*alpha_cols), ca.horzcat(*lift_cols)
+            node_states = ca.horzcat(*states)
+            node_cols = list(range(0, M, 2))
+            dynamics = []
+            pitch_rows = [node_states[2, 1:].T]
+        final = node_states[:, -1]
+        # constraints, each block with its bounds (bounds that depend on the request are set per solve)
+        blocks = [("dynamics", dynamics),
+                  ("spline", [ca.vec(spline_defect)]),
+                  ("bem_residual", [ca.vec(residual)]),
+                  ("lift_power", [ca.vec(power[0:2, :]) / lim.lift_power_max_w]),
+                  ("cruise_power", [power[2, :].T / lim.cruise_power_max_w]),
+                  ("pitch", pitch_rows),
+                  ("final_altitude", [final[5] - p[3]]),
+                  ("final_speed", [horizontal_speed_m_s(final[0], final[1], final[2], CASADI)]),
+                  ("final_pitch_rate", [final[3]] if not collocation else [])]
+        g_parts, self.g_slices, start = [], {}, 0
+        for name, parts in blocks:
+            expr = ca.vertcat(*parts) if parts else sym(0, 1)
+            self.g_slices[name] = slice(start, start + expr.shape[0])
+            start += expr.shape[0]
+            g_parts.append(expr)
+        g = ca.vertcat(*g_parts)
+        self.ng, self.nz, self.M = g.shape[0], nz, M
+        self.layout = {"N": N, "offset_states": offset, "n_states": n_states, "node_cols": node_cols}
+        self._callback = _IterationCallback(nz, self.ng, 4)
+        opts = {"ipopt": {"print_level": 0, "tol": 1e-8, "constr_viol_tol": 1e-8, "max_iter": 1500,
+                          "mu_strategy": "adaptive", "sb": "yes", },
+                "print_time": False, "expand": False, "iteration_callback": self._callback,
+                "iteration_callback_ignore_errors": False}
+        self.solver = ca.nlpsol("transition", "ipopt", {"x": z, "p": p, "f": energy / ENERGY_SCALE_J, "g": g}, opts)
+        self.outputs = ca.Function("outputs", [z, p],
+                                   [energy, duration, c, node_states, omega, power, alpha, lift,
+                                    ca.mmax(ca.fabs(residual))])
+
+    # -- bounds ---------------------------------------------------------------------------------
+    def _bounds(self, req: PlanRequest):
+        ac, lim = self.aircraft, self.aircraft.limits
+        N, n = self.num_control_points, self.intervals
+        lbz, ubz = np.full(self.nz, -np.inf), np.full(self.nz, np.inf)
+        lbz[:3 * N], ubz[:3 * N] = -1.0, lim.rotor_speed_max_rad_s / SPEED_SCALE_RAD_S
+        lbz[3 * N], ubz[3 * N] = DURATION_BOUNDS_S[0] / TIME_SCALE_S, DURATION_BOUNDS_S[1] / TIME_SCALE_S
+        off, ns = self.layout["offset_states"], self.layout["n_states"]
+        if ns:
+            lo = np.tile([-np.inf, -np.inf, -lim.pitch_max_rad, -np.inf, -np.inf, -np.inf], n + 1)
+            hi = -lo
+            x0 = ac.initial_state(req.altitude_m)
+            lo[:6], hi[:6] = x0, x0                    # initial state fixed
+            lo[6 * n + 3], hi[6 * n + 3] = 0.0, 0.0    # q_f = 0
+            lbz[off:off + ns], ubz[off:off + ns] = lo / np.tile(STATE_SCALE, n + 1), hi / np.tile(STATE_SCALE, n + 1)
+        lbz[off + ns:off + ns + 3 * self.M] = 0.0                               # Ω ≥ 0
+        ubz[off + ns:off + ns + 3 * self.M] = lim.rotor_speed_max_rad_s / SPEED_SCALE_RAD_S
+        lbz[off + ns + 3 * self.M:], ubz[off + ns + 3 * self.M:] = PHI_EPS, 0.5 * np.pi - PHI_EPS
+        lbg, ubg = np.zeros(self.ng), np.zeros(self.ng)
+        s = self.g_slices
+        lp = s["lift_power"]
+        ubg[lp] = 1.0
+        ubg[lp.stop - 2:lp.stop] = 0.0                 # final lift power = 0 (both groups)
+        ubg[s["cruise_power"]] = 1.0
+        lbg[s["pitch"]], ubg[s["pitch"]] = -lim.pitch_max_rad, lim.pitch_max_rad
+        lbg[s["final_speed"]], ubg[s["final_speed"]] = req.final_speed_m_s, np.inf
+        return lbz, ubz, lbg, ubg
+
+    def parameters(self, req: PlanRequest):
+        return np.array([req.mass_kg, req.lift_rotor_diameter_m / 2, req.cruise_rotor_diameter_m / 2, req.altitude_m])
+
+    # -- initial guess: trimmed hover blending into a cruise ramp -------------------------------
+    def initial_guess(self, req: PlanRequest) -> np.ndarray:
+        ac = self.aircraft.with_changes(req.mass_kg, req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m)
+        N, n = self.num_control_points, self.intervals
+        duration = 15.0 * req.final_speed_m_s / 45.0 + 2.0
+        omega_hover, _, _ = hover_trim(ac, req.altitude_m)
+        rho = float(density_kg_m3(req.altitude_m))
+        # cruise-rotor speed that uses ~90 % of the cruise power at half the final speed
+        lo, hi = 0.0, ac.limits.rotor_speed_max_rad_s
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            p = float(rotor_loads(ac.cruise_rotor, mid, 0.5 * req.final_speed_m_s, rho).power_w)
+            lo, hi = (mid, hi) if p < 0.9 * ac.limits.cruise_power_max_w else (lo, mid)
+        omega_cruise = lo
+
+        def speeds(tau):
+            lift = omega_hover * np.clip(1.0 - tau / 0.8, 0.0, 1.0) ** 0.5
+            return np.stack([lift, lift, np.full_like(tau, omega_cruise)], -1)
+
+        tau_knots = knot_fractions(N)
+        c = speeds(tau_knots).T                                   # (3, N)
+        speed = ac.mission.initial_speed_m_s + (req.final_speed_m_s * 1.02 - ac.mission.initial_speed_m_s) * self.node_fractions
+        states = np.zeros((n + 1, 6))
+        states[:, 0] = speed
+        states[:, 2] = 0.5 * ac.limits.pitch_max_rad * np.sin(np.pi * self.node_fractions)
+        states[:, 4] = np.concatenate([[0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * duration / n)])
+        states[:, 5] = req.altitude_m
+        states[0, 2] = 0.0
+        # states at the evaluation points (paper mode evaluates midpoints too)
+        eval_states = np.stack([np.interp(self.eval_fractions, self.node_fractions, states[:, i]) for i in range(6)], -1)
+        omega_eval = np.maximum(natural_spline_matrix(N, self.eval_fractions) @ c.T, 0.0)
+        phi = self._inflow_angles(ac, eval_states, omega_eval, rho)
+        z = [np.ravel(c, order="F") / SPEED_SCALE_RAD_S, [duration / TIME_SCALE_S]]
+        if self.layout["n_states"]:
+            z.append(np.ravel(states / STATE_SCALE, order="C"))
+        z.append(np.ravel(omega_eval.T, order="F") / SPEED_SCALE_RAD_S)
+        z.append(np.ravel(phi, order="F"))
+        return np.concatenate(z)
+
+    def _inflow_angles(self, ac, states, omega, rho):
+        u, w = states[:, 0], states[:, 1]
+        lift = ac.lift_rotor
+        phi_f = solve_inflow_angle(omega[:, 0], -w, lift, station_geometry(lift))
+        phi_r = solve_inflow_angle(omega[:, 1], -w, lift, station_geometry(lift))
+        phi_c = solve_inflow_angle(omega[:, 2], u, ac.cruise_rotor, station_geometry(ac.cruise_rotor))
+        phi = np.concatenate([phi_f, phi_r, phi_c], axis=1).T     # (nΦ, M)
+        return np.clip(phi, 2 * PHI_EPS, 0.5 * np.pi - 2 * PHI_EPS)
+
+    # -- solve ----------------------------------------------------------------------------------
+    def solve(self, request: PlanRequest, initial_z=None, on_progress=None, should_stop=None) -> Solution:
+        """Solves for ``request`` (already resolved). ``on_progress(Progress)`` is called at every
+        IPOPT iteration; a true ``should_stop()`` ends the solve (status User_Requested_Stop)."""
+        req = request
+        with self._lock:   # one IPOPT instance per problem: serialize callers
+            t0 = time.perf_counter()
+            lbz, ubz, lbg, ubg = self._bounds(req)
+            z0 = self.initial_guess(req) if initial_z is None else np.clip(initial_z, lbz, ubz)
+            iteration = [0]
+
+            def handler(f, g):
+                viol = float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
+                if on_progress is not None:
+                    on_progress(Progress(iteration[0], f * ENERGY_SCALE_J, viol, time.perf_counter() - t0))
+                iteration[0] += 1
+                return bool(should_stop and should_stop())
+
+            self._callback.handler = handler
+            try:
+                result = self.solver(x0=z0, p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+            finally:
+                self._callback.handler = None
+            stats = self.solver.stats()
+            solve_time = time.perf_counter() - t0
+        z = np.asarray(result["x"]).ravel()
+        return self._package(req, z, stats, solve_time)
+
+    def _package(self, req, z, stats, solve_time) -> Solution:
+        energy, duration, c, node_states, omega, power, alpha, lift, max_res = (
+            np.asarray(v) for v in self.outputs(z, self.parameters(req)))
+        cols = self.layout["node_cols"]
+        return Solution(
+            request=req, status=str(stats.get("return_status", "unknown")), success=bool(stats.get("success", False)),
+            iterations=int(stats.get("iter_count", 0)), build_time_s=self.build_time_s, solve_time_s=solve_time,
+            energy_j=float(energy.item()), duration_s=float(duration.item()), control_points_rad_s=c,
+            time_s=self.node_fractions * float(duration.item()), states=node_states.T,
+            rotor_speed_rad_s=omega[:, cols].T, power_w=power[:, cols].T, alpha_rad=alpha.ravel()[:len(cols)] if self.transcription == "collocation" else alpha.ravel(),
+            lift_n=lift.ravel(), max_bem_residual=float(max_res.item()), z=z)
+
+
+class ProblemCache:
+    """Built problems by structure, so repeated requests only solve (thread-safe)."""
+
+    def __init__(self, aircraft: Aircraft):
+        self.aircraft = aircraft
+        self._problems = {}
+        self._last_z = {}
+        self._lock = threading.Lock()
+
+    def get(self, req: PlanRequest) -> TransitionProblem:
+        key = (req.num_control_points, req.transcription, req.intervals)
+        with self._lock:
+            if key not in self._problems:
+                self._problems[key] = TransitionProblem(self.aircraft, *key)
+            return self._problems[key]
+
+    def solve(self, request: PlanRequest, warm_start=True, on_progress=None, should_stop=None) -> Solution:
+        req = resolve_request(request, self.aircraft)
+        problem = self.get(req)
+        key = (req.num_control_points, req.transcription, req.intervals)
+        z0 = self._last_z.get(key) if warm_start else None
+        solution = problem.solve(req, initial_z=z0, on_progress=on_progress, should_stop=should_stop)
+        if solution.success:
+            self._last_z[key] = solution.z
+        return solution
+
+
+def efficiency_of(solution: Solution, aircraft: Aircraft) -> float:
+    """Eq 25 recomputed from the solution's states and energy."""
+    return float(transition_efficiency(solution.request.mass_kg, aircraft.gravity_m_s2,
+                                       solution.states[0], solution.states[-1], solution.energy_j))

@@ -1,0 +1,75 @@
+"""Independent check of a plan: integrate its controls through the numeric model with an
+adaptive integrator (scipy solve_ivp, RK45/DOP853, rtol 1e-9) and compare with the plan."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..model.aircraft import Aircraft, evaluate_model
+from ..model.dynamics import ROTOR_GROUPS, STATE_NAMES, horizontal_speed_m_s, transition_efficiency
+from .splines import RotorSpeedSchedule
+
+
+def schedule_from_plan(plan: dict) -> RotorSpeedSchedule:
+    cp = np.array([plan["control_points"][g] for g in ROTOR_GROUPS])
+    return RotorSpeedSchedule(plan["duration_s"], cp)
+
+
+def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, rtol=1e-9, atol=1e-9,
+               output_times=None):
+    """Integrates [state, energy] under ``schedule(t)`` → dict in the plan's schema."""
+    def rhs(t, y):
+        out = evaluate_model(aircraft, y[:6], schedule(t))
+        return np.append(out.derivative, out.power_w)
+
+    t_eval = np.linspace(0.0, duration_s, 301) if output_times is None else np.asarray(output_times)
+    sol = solve_ivp(rhs, (0.0, duration_s), np.append(initial_state, 0.0), method="DOP853",
+                    rtol=rtol, atol=atol, t_eval=t_eval, dense_output=False)
+    if not sol.success:
+        raise RuntimeError(f"re-simulation failed: {sol.message}")
+    states = sol.y[:6].T
+    speeds = schedule(sol.t)
+    outs = evaluate_model(aircraft, states, speeds)
+    energy = float(sol.y[6, -1])
+    final = states[-1]
+    return {
+        "schema": "evtol-transition/plan/1",
+        "kind": "resimulation",
+        "energy_j": energy,
+        "duration_s": float(duration_s),
+        "efficiency": float(transition_efficiency(aircraft.mass_kg, aircraft.gravity_m_s2, states[0], final, energy)),
+        "final_speed_m_s": float(horizontal_speed_m_s(final[0], final[1], final[2])),
+        "solver": {"status": "solve_ivp " + ("success" if sol.success else "failed"), "iterations": int(sol.nfev),
+                   "wall_time_s": None},
+        "time_s": sol.t.tolist(),
+        "states": {n: states[:, i].tolist() for i, n in enumerate(STATE_NAMES)},
+        "rotor_speed_rad_s": {g: speeds[:, i].tolist() for i, g in enumerate(ROTOR_GROUPS)},
+        "power_w": {g: outs.rotor_power_w[:, i].tolist() for i, g in enumerate(ROTOR_GROUPS)},
+        "alpha_rad": outs.alpha_rad.tolist(),
+        "lift_n": outs.lift_n.tolist(),
+        "config": {"name": aircraft.name, "mass_kg": aircraft.mass_kg},
+    }
+
+
+def compare(plan: dict, resim: dict, aircraft: Aircraft) -> dict:
+    """Final-state differences and the worst violation of each constraint along the re-simulation."""
+    lim = aircraft.limits
+    p_final = {n: plan["states"][n][-1] for n in STATE_NAMES}
+    r_final = {n: resim["states"][n][-1] for n in STATE_NAMES}
+    power = {g: np.array(resim["power_w"][g]) for g in ROTOR_GROUPS}
+    theta = np.array(resim["states"]["theta_rad"])
+    h = np.array(resim["states"]["h_m"])
+    return {
+        "energy_rel_diff": (resim["energy_j"] - plan["energy_j"]) / plan["energy_j"],
+        "final_speed_rel_diff": (resim["final_speed_m_s"] - plan["final_speed_m_s"]) / plan["final_speed_m_s"],
+        "final_altitude_diff_m": r_final["h_m"] - p_final["h_m"],
+        "final_state_diff": {n: r_final[n] - p_final[n] for n in STATE_NAMES},
+        "violations": {
+            "lift_power_w": float(max(0.0, max(power["lift_front"].max(), power["lift_rear"].max()) - lim.lift_power_max_w)),
+            "cruise_power_w": float(max(0.0, power["cruise"].max() - lim.cruise_power_max_w)),
+            "pitch_rad": float(max(0.0, np.abs(theta).max() - lim.pitch_max_rad)),
+            "final_altitude_m": float(abs(h[-1] - h[0])),
+            "final_speed_m_s": float(max(0.0, plan["request"]["final_speed_m_s"] - resim["final_speed_m_s"]))
+            if "request" in plan else None,
+        },
+    }

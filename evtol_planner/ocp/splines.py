@@ -1,0 +1,48 @@
+"""Natural cubic splines of the rotor-speed controls (paper section III.D).
+
+N control points sit at uniform fractions τ_j = j/(N−1) of the transition time, so the spline
+value at any fixed fraction τ is a fixed linear combination of the control points: the
+transcription uses the constant matrix S(τ) with Ω(τ) = S c, whatever the transition time."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+
+def knot_fractions(num_control_points: int) -> np.ndarray:
+    return np.linspace(0.0, 1.0, num_control_points)
+
+
+def natural_spline_matrix(num_control_points: int, fractions) -> np.ndarray:
+    """S with S[k, j] = value at fractions[k] of the natural cubic spline through e_j."""
+    knots = knot_fractions(num_control_points)
+    spline = CubicSpline(knots, np.eye(num_control_points), bc_type="natural", axis=0)
+    return spline(np.asarray(fractions, dtype=float))
+
+
+class RotorSpeedSchedule:
+    """The three rotor-speed splines of a plan over time: evaluate(t) → (…, 3) rad/s, held at
+    the end values outside [0, T] and never negative (a spline may dip between knots)."""
+
+    def __init__(self, duration_s: float, control_points_rad_s):
+        self.duration_s = float(duration_s)
+        self.control_points = np.asarray(control_points_rad_s, dtype=float)   # (3, N)
+        self.knot_times_s = knot_fractions(self.control_points.shape[1]) * self.duration_s
+        self._spline = CubicSpline(self.knot_times_s, self.control_points.T, bc_type="natural", axis=0)
+
+    def __call__(self, time_s):
+        t = np.clip(np.asarray(time_s, dtype=float), 0.0, self.duration_s)
+        return np.maximum(self._spline(t), 0.0)
+
+
+class TabulatedSchedule:
+    """A control history given as samples (time_s, 3 speeds): linear in between."""
+
+    def __init__(self, time_s, speeds_rad_s):
+        self.time_s = np.asarray(time_s, dtype=float)
+        self.speeds = np.asarray(speeds_rad_s, dtype=float)
+        self.duration_s = float(self.time_s[-1] - self.time_s[0])
+
+    def __call__(self, time_s):
+        t = np.asarray(time_s, dtype=float)
+        return np.stack([np.interp(t, self.time_s, self.speeds[:, i]) for i in range(3)], -1)

@@ -1,0 +1,143 @@
+"""The Plan: what a solve produces, as JSON/CSV (schema in docs/plan_schema.md) and back."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import tempfile
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from .model.dynamics import ROTOR_GROUPS, STATE_NAMES, horizontal_speed_m_s, transition_efficiency
+
+PAPER_TABLE_4 = {"efficiency": 0.2467, "energy_j": 16.18e6, "duration_s": 13.49, "final_x_m": 356.0,
+                 "max_theta_rad": 0.1}
+
+
+def plan_from_solution(solution, aircraft) -> dict:
+    s = solution
+    final = s.states[-1]
+    eff = float(transition_efficiency(s.request.mass_kg, aircraft.gravity_m_s2, s.states[0], final, s.energy_j))
+    return {
+        "schema": "evtol-transition/plan/1",
+        "energy_j": s.energy_j,
+        "duration_s": s.duration_s,
+        "efficiency": eff,
+        "final_speed_m_s": float(horizontal_speed_m_s(final[0], final[1], final[2])),
+        "success": s.success,
+        "solver": {"status": s.status, "iterations": s.iterations,
+                   "wall_time_s": s.build_time_s + s.solve_time_s,
+                   "build_time_s": s.build_time_s, "solve_time_s": s.solve_time_s,
+                   "max_bem_residual": s.max_bem_residual},
+        "transcription": s.request.transcription,
+        "intervals": s.request.intervals,
+        "control_points": {g: s.control_points_rad_s[i].tolist() for i, g in enumerate(ROTOR_GROUPS)},
+        "time_s": s.time_s.tolist(),
+        "states": {name: s.states[:, i].tolist() for i, name in enumerate(STATE_NAMES)},
+        "rotor_speed_rad_s": {g: s.rotor_speed_rad_s[:, i].tolist() for i, g in enumerate(ROTOR_GROUPS)},
+        "power_w": {g: s.power_w[:, i].tolist() for i, g in enumerate(ROTOR_GROUPS)},
+        "alpha_rad": np.asarray(s.alpha_rad).ravel().tolist(),
+        "lift_n": np.asarray(s.lift_n).ravel().tolist(),
+        "request": asdict(s.request),
+        "config": {"name": aircraft.name, "source": aircraft.source, "mass_kg": s.request.mass_kg,
+                   "lift_rotor_diameter_m": s.request.lift_rotor_diameter_m,
+                   "cruise_rotor_diameter_m": s.request.cruise_rotor_diameter_m,
+                   "altitude_m": s.request.altitude_m,
+                   "limits": asdict(aircraft.limits)},
+    }
+
+
+def _clean(obj):
+    """JSON has no NaN/inf: write them as null."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def atomic_write_text(path, text: str):
+    """Writes to a temporary file in the same folder, then renames: never a half-written file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_json(plan: dict, path):
+    atomic_write_text(path, json.dumps(_clean(plan), indent=1))
+
+
+def write_csv(plan: dict, path):
+    header = ["time_s", *STATE_NAMES, *[f"{g}_rad_s" for g in ROTOR_GROUPS], *[f"{g}_power_w" for g in ROTOR_GROUPS],
+              "alpha_rad", "lift_n"]
+    rows = []
+    for k, t in enumerate(plan["time_s"]):
+        rows.append([t, *[plan["states"][n][k] for n in STATE_NAMES],
+                     *[plan["rotor_speed_rad_s"][g][k] for g in ROTOR_GROUPS],
+                     *[plan["power_w"][g][k] for g in ROTOR_GROUPS],
+                     plan["alpha_rad"][k] if k < len(plan["alpha_rad"]) else "",
+                     plan["lift_n"][k] if k < len(plan["lift_n"]) else ""])
+    import io
+
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    writer.writerow(header)
+    writer.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
+
+
+class PlanFileError(ValueError):
+    pass
+
+
+def read_plan(path) -> dict:
+    path = Path(path)
+    if not path.exists():
+        raise PlanFileError(f"{path}: file not found")
+    try:
+        plan = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise PlanFileError(f"{path}: not a plan JSON file ({exc})") from exc
+    for key in ("duration_s", "control_points"):
+        if key not in plan:
+            raise PlanFileError(f"{path}: missing field '{key}'")
+    return plan
+
+
+def read_control_csv(path):
+    """A control history: columns time_s, lift_front_rad_s, lift_rear_rad_s, cruise_rad_s."""
+    path = Path(path)
+    if not path.exists():
+        raise PlanFileError(f"{path}: file not found")
+    with open(path) as fh:
+        reader = csv.DictReader(fh)
+        need = ["time_s", "lift_front_rad_s", "lift_rear_rad_s", "cruise_rad_s"]
+        missing = [c for c in need if c not in (reader.fieldnames or [])]
+        if missing:
+            raise PlanFileError(f"{path}: missing column(s) {missing}; expected {need}")
+        data = []
+        for i, row in enumerate(reader, 2):
+            try:
+                values = [float(row[c]) for c in need]
+            except (TypeError, ValueError):
+                raise PlanFileError(f"{path}:{i}: non-numeric value in {need}")
+            if not all(math.isfinite(v) for v in values) or min(values[1:]) < 0:
+                raise PlanFileError(f"{path}:{i}: speeds must be finite and ≥ 0")
+            data.append(values)
+    data = np.array(data)
+    if len(data) < 2 or np.any(np.diff(data[:, 0]) <= 0):
+        raise PlanFileError(f"{path}: needs ≥ 2 rows with strictly increasing time_s")
+    return data[:, 0], data[:, 1:]
