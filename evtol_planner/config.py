@@ -175,7 +175,8 @@ def aircraft_from_dict(data, where: str, base_dir: Path) -> Aircraft:
                       limits.number("rotor_speed_max_rad_s", 0, 1e4, lo_open=True, default=400.0)),
         mission=Mission(mission.number("initial_speed_m_s", 0, 10, lo_open=True),
                         mission.number("altitude_m", 0, 11000),
-                        mission.number("final_speed_m_s", 0, 200, lo_open=True)),
+                        mission.number("final_speed_m_s", 0, 200, lo_open=True),
+                        mission.number("altitude_band_m", 0, 1000, lo_open=True, default=0.3)),
         source=where,
     )
 

@@ -46,3 +46,4 @@ mission:
   initial_speed_m_s: 0.1         # section III.D
   altitude_m: 100                # section IV.A
   final_speed_m_s: 45            # Table 3
+  altitude_band_m: 0.3           # code: 99.7 <= z <= 100.3 (a constant-altitude transition)

@@ -25,6 +25,7 @@ class Mission:
     initial_speed_m_s: float
     altitude_m: float
     final_speed_m_s: float
+    altitude_band_m: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -72,9 +73,10 @@ class ModelOutputs:
     rotor_torque_nm: np.ndarray  # (..., 3)
     alpha_rad: np.ndarray
     lift_n: np.ndarray
+    phi_rad: tuple = None        # (lift pair, cruise) station inflow angles, for warm starts
 
 
-def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s) -> ModelOutputs:
+def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None) -> ModelOutputs:
     """Numeric model: bracketed BEM for the three rotors then eqs 1–6.
     ``state`` (..., 6), ``rotor_speeds_rad_s`` (..., 3) ordered front, rear, cruise."""
     state = np.asarray(state, dtype=float)
@@ -84,8 +86,10 @@ def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s) -> ModelOutput
     vx_front, vx_rear, vx_cruise = rotor_axial_speeds_m_s(u, w)
     # Both lift groups share one geometry: solve them together (one vectorized search).
     lift = rotor_loads(aircraft.lift_rotor, np.stack([speeds[..., 0], speeds[..., 1]], -1),
-                       np.stack([vx_front, vx_rear], -1), rho[..., None] if np.ndim(rho) else rho)
-    cruise = rotor_loads(aircraft.cruise_rotor, speeds[..., 2], vx_cruise, rho)
+                       np.stack([vx_front, vx_rear], -1), rho[..., None] if np.ndim(rho) else rho,
+                       phi_guess=None if phi_guess is None else phi_guess[0])
+    cruise = rotor_loads(aircraft.cruise_rotor, speeds[..., 2], vx_cruise, rho,
+                         phi_guess=None if phi_guess is None else phi_guess[1])
     forces = RotorForces(lift.thrust_n[..., 0], lift.thrust_n[..., 1], cruise.thrust_n,
                          lift.power_w[..., 0], lift.power_w[..., 1], cruise.power_w)
     derivative, extras = state_derivative(aircraft, tuple(state[..., i] for i in range(6)), forces)
@@ -95,7 +99,7 @@ def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s) -> ModelOutput
         rotor_power_w=np.stack([forces.power_front_w, forces.power_rear_w, forces.power_cruise_w], -1),
         rotor_thrust_n=np.stack([forces.thrust_front_n, forces.thrust_rear_n, forces.thrust_cruise_n], -1),
         rotor_torque_nm=np.stack([lift.torque_nm[..., 0], lift.torque_nm[..., 1], cruise.torque_nm], -1),
-        alpha_rad=extras["alpha_rad"], lift_n=extras["lift_n"])
+        alpha_rad=extras["alpha_rad"], lift_n=extras["lift_n"], phi_rad=(lift.phi_rad, cruise.phi_rad))
 
 
 def hover_trim(aircraft: Aircraft, altitude_m=None):

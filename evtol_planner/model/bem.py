@@ -176,12 +176,14 @@ class RotorLoads:
 
 
 def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,
-                       tolerance_rad=1e-13, max_iterations=100):
+                       tolerance_rad=1e-11, max_iterations=60, guess=None, guess_halfwidth_rad=0.02):
     """Root of R(φ) per station by a bracketed Illinois regula-falsi search, vectorized.
 
     Bracket (0, π/2) (propeller/hover state). Where R has no sign change there (e.g. a
     windmilling rotor) the bracket (−π/2, 0) is used. The bracket always shrinks around a sign
-    change, so the search cannot diverge.
+    change, so the search cannot diverge. With ``guess`` (e.g. the previous time step's φ), the
+    search starts from the bracket guess ± ``guess_halfwidth_rad`` wherever R changes sign on it
+    (a few iterations), and from the full bracket elsewhere.
     ``omega_rad_s`` and ``axial_speed_m_s`` broadcast against the leading axes."""
     omega = np.asarray(omega_rad_s, dtype=float)[..., None]
     vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
@@ -201,6 +203,13 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
         use_alt = no_root & (np.sign(alt_flo) * np.sign(alt_fhi) <= 0)
         lo, hi = np.where(use_alt, alt_lo, lo), np.where(use_alt, alt_hi, hi)
         f_lo, f_hi = np.where(use_alt, alt_flo, f_lo), np.where(use_alt, alt_fhi, f_hi)
+    if guess is not None and np.shape(guess) == shape:
+        g_lo = np.clip(guess - guess_halfwidth_rad, lo, hi)
+        g_hi = np.clip(guess + guess_halfwidth_rad, lo, hi)
+        fg_lo, fg_hi = residual(g_lo), residual(g_hi)
+        tight = np.sign(fg_lo) * np.sign(fg_hi) <= 0
+        lo, hi = np.where(tight, g_lo, lo), np.where(tight, g_hi, hi)
+        f_lo, f_hi = np.where(tight, fg_lo, f_lo), np.where(tight, fg_hi, f_hi)
     a, fa, b, fb = lo, f_lo, hi, f_hi
     phi = 0.5 * (a + b)
     for _ in range(max_iterations):
@@ -214,16 +223,17 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
         a_new = np.where(opposite, b, a)
         fa_new = np.where(opposite, fb, 0.5 * fa)
         a, fa, b, fb = a_new, fa_new, c, fc
+        step = np.abs(c - phi)
         phi = c
-        if np.all((np.abs(b - a) < tolerance_rad) | (fc == 0.0)):
+        if np.all((step < tolerance_rad) | (fc == 0.0)):
             break
     return phi
 
 
-def rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, density_kg_m3, radius_m=None) -> RotorLoads:
+def rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, density_kg_m3, radius_m=None, phi_guess=None) -> RotorLoads:
     """Numeric BEM of one rotor: thrust, torque, power P = QΩ and the station inflow angles."""
     geom = station_geometry(rotor, radius_m)
-    phi = solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor, geom)
+    phi = solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor, geom, guess=phi_guess)
     omega = np.asarray(omega_rad_s, dtype=float)[..., None]
     vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
     rho = np.asarray(density_kg_m3, dtype=float)[..., None]

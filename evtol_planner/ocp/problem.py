@@ -8,7 +8,9 @@ Read in the order of the math:
                 (``collocation``), or the paper's explicit-midpoint time march (``paper``);
                 BEM residual R(Φ) = 0 (eq 14) at every station and evaluation ("lifted" BEM);
   constraints   0 ≤ P_lift ≤ P_lift,max per rotor, 0 ≤ P_cruise ≤ P_cruise,max, Ω ≥ 0,
-                |θ| ≤ θ_max, h_f = h_0, ẋ_f ≥ V_f, q_f = 0, P_lift,f = 0;
+                |θ| ≤ θ_max, h_f = h_0, ẋ_f ≥ V_f, q_f = 0, P_lift,f = 0, and the altitude
+                band |h − h_0| ≤ Δh of the paper's code (without it the optimum dives and climbs
+                back, trading height for energy: not a constant-altitude transition);
   objective     E = ∫ P dt (eq 24), trapezoidal (collocation) / midpoint (paper).
 The problem is built once per structure (N, transcription, intervals); mass, rotor radii and
 altitude are NLP parameters, the target speed and limits are bounds, so a new request is a
@@ -314,7 +316,7 @@ class TransitionProblem:
             node_states = X
             node_cols = list(range(M))
             dynamics = [ca.vec(defects)]
-            pitch_rows = []
+            pitch_rows, band_rows = [], []
         else:
             X_k = ca.vertcat(ac.mission.initial_speed_m_s, 0, 0, 0, 0, p[3])
             cols, power_cols, res_cols, alpha_cols, lift_cols, states = [], [], [], [], [], [X_k]
@@ -342,6 +344,7 @@ class TransitionProblem:
             node_cols = list(range(0, M, 2))
             dynamics = []
             pitch_rows = [node_states[2, 1:].T]
+            band_rows = [node_states[5, 1:].T - p[3]]
         final = node_states[:, -1]
         # constraints, each block with its bounds (bounds that depend on the request are set per solve)
         blocks = [("dynamics", dynamics),
@@ -350,6 +353,7 @@ class TransitionProblem:
                   ("lift_power", [ca.vec(power[0:2, :]) / lim.lift_power_max_w]),
                   ("cruise_power", [power[2, :].T / lim.cruise_power_max_w]),
                   ("pitch", pitch_rows),
+                  ("altitude_band", band_rows),
                   ("final_altitude", [final[5] - p[3]]),
                   ("final_speed", [horizontal_speed_m_s(final[0], final[1], final[2], CASADI)]),
                   ("final_pitch_rate", [final[3]] if not collocation else [])]
@@ -384,6 +388,8 @@ class TransitionProblem:
             lo = np.tile([-np.inf, -np.inf, -lim.pitch_max_rad, -np.inf, -np.inf, -np.inf], n + 1)
             hi = -lo
             x0 = ac.initial_state(req.altitude_m)
+            band = ac.mission.altitude_band_m
+            lo[5::6], hi[5::6] = req.altitude_m - band, req.altitude_m + band   # |h − h0| ≤ band
             lo[:6], hi[:6] = x0, x0                    # initial state fixed
             lo[6 * n + 3], hi[6 * n + 3] = 0.0, 0.0    # q_f = 0
             lbz[off:off + ns], ubz[off:off + ns] = lo / np.tile(STATE_SCALE, n + 1), hi / np.tile(STATE_SCALE, n + 1)
@@ -398,6 +404,8 @@ class TransitionProblem:
         ubg[s["cruise_power"]] = 1.0
         lbg[s["pitch"]], ubg[s["pitch"]] = -lim.pitch_max_rad, lim.pitch_max_rad
         lbg[s["final_speed"]], ubg[s["final_speed"]] = req.final_speed_m_s, np.inf
+        band = ac.mission.altitude_band_m
+        lbg[s["altitude_band"]], ubg[s["altitude_band"]] = -band, band
         return lbz, ubz, lbg, ubg
 
     def parameters(self, req: PlanRequest):

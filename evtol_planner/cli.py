@@ -1,0 +1,176 @@
+"""``evtol-planner``: plan, simulate (re-simulate), rotor analysis and the end-to-end run."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def _print_plan_summary(plan, aircraft):
+    from .plan import PAPER_TABLE_4
+
+    st = plan["states"]
+    rows = [("transition efficiency η", f"{100 * plan['efficiency']:.2f} %", f"{100 * PAPER_TABLE_4['efficiency']:.2f} %"),
+            ("total energy E", f"{plan['energy_j'] / 1e6:.3f} MJ", f"{PAPER_TABLE_4['energy_j'] / 1e6:.2f} MJ"),
+            ("transition time", f"{plan['duration_s']:.2f} s", f"{PAPER_TABLE_4['duration_s']:.2f} s"),
+            ("final x", f"{st['x_m'][-1]:.1f} m", f"{PAPER_TABLE_4['final_x_m']:.0f} m"),
+            ("final horizontal speed", f"{plan['final_speed_m_s']:.2f} m/s", "46 m/s"),
+            ("max θ", f"{max(st['theta_rad']):.4f} rad", "0.1 rad (bound)"),
+            ("peak lift power / rotor", f"{max(max(plan['power_w']['lift_front']), max(plan['power_w']['lift_rear'])) / 1e3:.1f} kW",
+             f"≤ {aircraft.limits.lift_power_max_w / 1e3:.1f} kW"),
+            ("peak cruise power", f"{max(plan['power_w']['cruise']) / 1e3:.1f} kW", f"{aircraft.limits.cruise_power_max_w / 1e3:.1f} kW (saturated)")]
+    print(f"{'':28s} {'this plan':>16s} {'paper Table 4':>18s}")
+    for name, ours, paper in rows:
+        print(f"{name:28s} {ours:>16s} {paper:>18s}")
+    s = plan["solver"]
+    print(f"IPOPT: {s['status']} after {s['iterations']} iterations; build {s['build_time_s']:.2f} s + solve {s['solve_time_s']:.2f} s")
+
+
+def cmd_plan(args):
+    from .config import load_aircraft
+    from .ocp.problem import ProblemCache, PlanRequest
+    from .plan import plan_from_solution, write_csv, write_json
+
+    aircraft = load_aircraft(args.config)
+    req = PlanRequest(final_speed_m_s=args.final_speed_m_s or 0.0, num_control_points=args.control_points or 0,
+                      transcription=args.transcription, intervals=args.intervals or 0)
+
+    def progress(p):
+        if not args.quiet and (p.iteration % 10 == 0):
+            print(f"  iter {p.iteration:4d}  E = {p.objective / 1e6:9.4f} MJ  infeasibility = {p.constraint_violation:.2e}  "
+                  f"({p.elapsed_s:.1f} s)", file=sys.stderr, flush=True)
+
+    solution = ProblemCache(aircraft).solve(req, on_progress=progress)
+    plan = plan_from_solution(solution, aircraft)
+    _print_plan_summary(plan, aircraft)
+    if args.json:
+        write_json(plan, args.json)
+    if args.csv:
+        write_csv(plan, args.csv)
+    if args.plot:
+        from .plots import plot_plan
+        plot_plan(plan, aircraft, args.plot)
+    return 0 if plan["success"] else 3
+
+
+def cmd_simulate(args):
+    from .config import load_aircraft
+    from .ocp.resimulate import compare, resimulate, schedule_from_plan
+    from .ocp.splines import TabulatedSchedule
+    from .plan import read_control_csv, read_plan, write_json
+
+    path = Path(args.input)
+    if path.suffix.lower() == ".csv":
+        aircraft = load_aircraft(args.config)
+        t, speeds = read_control_csv(path)
+        schedule, duration, plan = TabulatedSchedule(t - t[0], speeds), float(t[-1] - t[0]), None
+        x0 = aircraft.initial_state()
+    else:
+        plan = read_plan(path)
+        aircraft = load_aircraft(args.config or plan.get("config", {}).get("source") or None)
+        aircraft = aircraft.with_changes(plan["config"].get("mass_kg"), plan["config"].get("lift_rotor_diameter_m"),
+                                         plan["config"].get("cruise_rotor_diameter_m"))
+        schedule, duration = schedule_from_plan(plan), float(plan["duration_s"])
+        x0 = np.array([plan["states"][n][0] for n in ("u_m_s", "w_m_s", "theta_rad", "q_rad_s", "x_m", "h_m")])
+    resim = resimulate(aircraft, schedule, duration, x0)
+    print(f"re-simulated {duration:.3f} s (DOP853, rtol 1e-9): E = {resim['energy_j'] / 1e6:.4f} MJ, "
+          f"final speed {resim['final_speed_m_s']:.3f} m/s, final h {resim['states']['h_m'][-1]:.3f} m")
+    if plan is not None:
+        cmp = compare(plan, resim, aircraft)
+        resim["comparison"] = cmp
+        print(f"vs plan: energy {100 * cmp['energy_rel_diff']:+.3f} %, final speed {100 * cmp['final_speed_rel_diff']:+.3f} %, "
+              f"final altitude {cmp['final_altitude_diff_m']:+.3f} m")
+        print("worst violations: " + ", ".join(f"{k} {v:.4g}" for k, v in cmp["violations"].items() if v is not None))
+    if args.json:
+        write_json(resim, args.json)
+    return 0
+
+
+def cmd_rotor(args):
+    from .config import load_rotor
+    from .model.atmosphere import density_kg_m3
+    from .model.bem import rotor_loads
+
+    rotor = load_rotor(args.geometry)
+    rho = args.density_kg_m3 if args.density_kg_m3 else float(density_kg_m3(0.0))
+    records = []
+    diameter = 2 * rotor.radius_m
+    for rpm in args.rpm:
+        for v in args.axial_speed_m_s:
+            omega = rpm * np.pi / 30
+            loads = rotor_loads(rotor, omega, v, rho)
+            n = rpm / 60
+            t, q, p = float(loads.thrust_n), float(loads.torque_nm), float(loads.power_w)
+            ct = t / (rho * n**2 * diameter**4) if n else float("nan")
+            cq = q / (rho * n**2 * diameter**5) if n else float("nan")
+            cp = p / (rho * n**3 * diameter**5) if n else float("nan")
+            eff = t * v / p if p > 0 and v > 0 else (0.0 if v == 0 else float("nan"))
+            records.append({"rpm": rpm, "axial_speed_m_s": v, "thrust_n": t, "torque_nm": q, "power_w": p,
+                            "ct": ct, "cq": cq, "cp": cp, "efficiency": eff})
+    if args.json:
+        from .plan import _clean
+        print(json.dumps(_clean(records), indent=1))
+    else:
+        print(f"{'rpm':>8s} {'V m/s':>7s} {'T N':>11s} {'Q N·m':>10s} {'P W':>11s} {'CT':>9s} {'CP':>9s} {'eta':>7s}")
+        for r in records:
+            print(f"{r['rpm']:8.1f} {r['axial_speed_m_s']:7.2f} {r['thrust_n']:11.2f} {r['torque_nm']:10.3f} {r['power_w']:11.1f} "
+                  f"{r['ct']:9.5f} {r['cp']:9.5f} {r['efficiency']:7.4f}")
+    return 0
+
+
+def cmd_run(args):
+    from .run import run
+    return run(args)
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="evtol-planner", description=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("plan", help="solve the minimum-energy transition")
+    p.add_argument("--config", help="aircraft YAML (default: the shipped lift_plus_cruise.yaml)")
+    p.add_argument("--control-points", type=int)
+    p.add_argument("--final-speed-m-s", type=float)
+    p.add_argument("--transcription", choices=["collocation", "paper"], default="collocation")
+    p.add_argument("--intervals", type=int, help="transcription intervals (default 60 collocation / 30 paper)")
+    p.add_argument("--json"), p.add_argument("--csv"), p.add_argument("--plot")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_plan)
+    s = sub.add_parser("simulate", help="re-simulate a plan (JSON) or a control history (CSV) with solve_ivp")
+    s.add_argument("input"), s.add_argument("--json"), s.add_argument("--config")
+    s.set_defaults(func=cmd_simulate)
+    r = sub.add_parser("rotor", help="BEM analysis of one rotor over an rpm × axial-speed grid")
+    r.add_argument("geometry"), r.add_argument("--rpm", type=float, nargs="+", required=True)
+    r.add_argument("--axial-speed-m-s", type=float, nargs="+", default=[0.0])
+    r.add_argument("--density-kg-m3", type=float), r.add_argument("--json", action="store_true")
+    r.set_defaults(func=cmd_rotor)
+    u = sub.add_parser("run", help="start planner + simulator (+ recorder), plan, fly, summarize")
+    u.add_argument("--record", metavar="DIR"), u.add_argument("--name", default="run")
+    u.add_argument("--real-time-factor", type=float, default=1.0)
+    u.add_argument("--physics-rate-hz", type=float, default=50.0)
+    u.add_argument("--final-speed-m-s", type=float, default=0.0)
+    u.add_argument("--config", default="")
+    u.add_argument("--intervals", type=int, default=0)
+    u.add_argument("--fly-seconds", type=float, default=0.0, help="stop flying after this much plan time (0 = whole plan)")
+    u.set_defaults(func=cmd_run)
+    return ap
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    from .config import ConfigError
+    from .ocp.problem import RequestError
+    from .plan import PlanFileError
+    try:
+        return args.func(args)
+    except (ConfigError, RequestError, PlanFileError, FileNotFoundError) as exc:
+        print(f"evtol-planner {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,156 @@
+"""``evtol-planner run``: the product end to end, as separate processes on loopback DDS.
+
+planner node + sim node (+ recorder) are started, a goal with execute=true is sent through
+the action, the plan is flown open loop, and planned vs flown is summarized. SIGINT-safe:
+every child is stopped (SIGINT, then SIGKILL after a grace period) on any exit path."""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+BIN = Path(sys.executable).parent
+
+
+def ros_environment():
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")   # keep DDS on loopback
+    env.setdefault("ROS_DOMAIN_ID", str(random.randint(100, 200)))
+    return env
+
+
+class Children:
+    def __init__(self):
+        self.procs = {}
+
+    def start(self, name, argv, env):
+        self.procs[name] = subprocess.Popen(argv, env=env, stdout=None, stderr=None, start_new_session=True)
+        return self.procs[name]
+
+    def stop(self, name, grace_s=10.0):
+        proc = self.procs.pop(name, None)
+        if proc is None or proc.poll() is not None:
+            return
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+    def stop_all(self):
+        for name in list(self.procs)[::-1]:
+            self.stop(name)
+
+
+def run(args) -> int:
+    env = ros_environment()
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
+    children = Children()
+    record_dir = None
+    try:
+        common = ["--ros-args", "-p", f"config:={args.config}", "-p", f"real_time_factor:={float(args.real_time_factor)}"]
+        if args.record:
+            from .telemetry.recorder import new_recording_dir
+            record_dir = new_recording_dir(args.record, args.name)
+            children.start("recorder", [str(BIN / "python"), "-m", "evtol_planner.telemetry.recorder", str(record_dir)], env)
+        children.start("planner", [str(BIN / "evtol-planner-node"), *common,
+                                   "-p", f"default_intervals:={int(args.intervals)}"], env)
+        children.start("sim", [str(BIN / "evtol-sim-node"), *common,
+                               "-p", f"physics_rate_hz:={float(args.physics_rate_hz)}"], env)
+        print(f"[run] planner, sim{' and recorder' if record_dir else ''} started "
+              f"(ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery LOCALHOST)", flush=True)
+        return _fly(args, children, record_dir)
+    finally:
+        children.stop_all()
+        if record_dir is not None:
+            print(f"[run] recording: {record_dir}")
+
+
+def _fly(args, children, record_dir) -> int:
+    import rclpy
+    from rclpy.action import ActionClient
+    from rclpy.node import Node
+
+    from evtol_msgs.action import PlanTransition
+    from evtol_msgs.msg import AircraftState
+
+    rclpy.init()
+    node = Node("run_client")
+    states = []
+    node.create_subscription(AircraftState, "/sim/state", lambda m: states.append(m), 200)
+    client = ActionClient(node, PlanTransition, "/planner/plan_transition")
+    try:
+        deadline = time.monotonic() + 60
+        while not client.wait_for_server(timeout_sec=1.0):
+            _check_children(children)
+            if time.monotonic() > deadline:
+                print("[run] error: planner action server did not appear within 60 s", file=sys.stderr)
+                return 4
+        goal = PlanTransition.Goal(final_speed_m_s=float(args.final_speed_m_s), execute=True)
+        last = [0.0]
+
+        def feedback(fb):
+            f = fb.feedback
+            if time.monotonic() - last[0] > 2.0:
+                last[0] = time.monotonic()
+                print(f"[run] solving: iteration {f.iteration}, E = {f.objective / 1e6:.3f} MJ, "
+                      f"infeasibility {f.constraint_violation:.1e}, {f.elapsed_s:.1f} s", flush=True)
+
+        future = client.send_goal_async(goal, feedback_callback=feedback)
+        rclpy.spin_until_future_complete(node, future)
+        handle = future.result()
+        if not handle.accepted:
+            print("[run] error: goal rejected by the planner", file=sys.stderr)
+            return 4
+        result_future = handle.get_result_async()
+        while not result_future.done():
+            rclpy.spin_once(node, timeout_sec=0.5)
+            _check_children(children)
+        result = result_future.result().result
+        print(f"[run] plan: {result.message}", flush=True)
+        if not result.success:
+            return 3
+        plan = result.plan
+        fly_s = plan.duration_s if args.fly_seconds <= 0 else min(args.fly_seconds, plan.duration_s)
+        wall_s = fly_s / args.real_time_factor + 2.0
+        print(f"[run] flying {fly_s:.1f} s of plan time ({wall_s:.0f} s wall) ...", flush=True)
+        end = time.monotonic() + wall_s
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            _check_children(children)
+        flown = [s for s in states if s.time_s <= fly_s + 1e-6]
+        if not flown:
+            print("[run] error: no /sim/state received", file=sys.stderr)
+            return 5
+        _summary(plan, flown, fly_s)
+        return 0
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def _check_children(children):
+    for name, proc in children.procs.items():
+        if proc.poll() is not None:
+            raise SystemExit(f"[run] error: the {name} process exited with code {proc.returncode}")
+
+
+def _summary(plan, flown, fly_s):
+    import numpy as np
+
+    t_plan = np.array(plan.time_s)
+    final = flown[-1]
+    planned_speed = float(np.interp(final.time_s, t_plan, np.array(plan.u_m_s) * np.cos(plan.theta_rad)
+                                    + np.array(plan.w_m_s) * np.sin(plan.theta_rad)))
+    flown_speed = final.u_m_s * np.cos(final.theta_rad) + final.w_m_s * np.sin(final.theta_rad)
+    h = np.array([s.h_m for s in flown])
+    planned_energy = float(np.interp(final.time_s, t_plan, np.linspace(0, plan.energy_j, len(t_plan))))
+    print(f"[run] flown {final.time_s:.2f} s of {plan.duration_s:.2f} s (open loop, {len(flown)} states)")
+    print(f"[run]   horizontal speed: planned {planned_speed:.2f} m/s, flown {flown_speed:.2f} m/s")
+    print(f"[run]   altitude: start {h[0]:.2f} m, worst deviation {np.max(np.abs(h - h[0])):.2f} m, end {h[-1]:.2f} m")
+    print(f"[run]   energy flown {final.energy_j / 1e6:.3f} MJ (whole plan {plan.energy_j / 1e6:.3f} MJ)")

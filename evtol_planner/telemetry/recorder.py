@@ -1,0 +1,217 @@
+"""``recorder`` node: every project topic, as received (raw CDR bytes), into an MCAP file with
+the ros2 profile, ros2msg schemas and zstd chunks, laid out as a rosbag2 folder.
+
+While recording, the file is ``<name>_0.mcap.part`` and there is no metadata.yaml, so an
+interrupted recording never looks complete; a clean stop (SIGINT/SIGTERM) writes the summary
+and index, renames it to ``<name>_0.mcap`` and writes rosbag2's metadata.yaml."""
+from __future__ import annotations
+
+import datetime as dt
+import os
+import re
+import signal
+import sys
+import threading
+from pathlib import Path
+
+TOPICS = [
+    ("/planner/plan", "evtol_msgs/msg/TransitionPlan"),
+    ("/planner/rotor_setpoints", "evtol_msgs/msg/RotorSpeedSetpoint"),
+    ("/sim/state", "evtol_msgs/msg/AircraftState"),
+    ("/sim/rotors", "evtol_msgs/msg/RotorTelemetry"),
+    ("/sim/odom", "nav_msgs/msg/Odometry"),
+    ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
+]
+PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
+              "int64", "uint64", "string", "wstring"}
+
+
+def new_recording_dir(root, name) -> Path:
+    stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    path = Path(root) / f"{stamp}_{name}"
+    path.mkdir(parents=True, exist_ok=False)
+    return path
+
+
+def _msg_file(type_name: str) -> Path:
+    pkg, kind, name = type_name.split("/")
+    for base in (Path(sys.prefix) / "share", *[Path(p) / "share" for p in os.environ.get("AMENT_PREFIX_PATH", "").split(":") if p]):
+        f = base / pkg / kind / f"{name}.msg"
+        if f.exists():
+            return f
+    raise FileNotFoundError(f"no .msg definition for {type_name}")
+
+
+def _dependencies(type_name: str, text: str):
+    pkg = type_name.split("/")[0]
+    deps = []
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        field_type = line.split()[0]
+        if "=" in line.split()[1] if len(line.split()) > 1 else False:
+            continue   # a constant
+        base = re.sub(r"(\[.*\]|<=\d+)$", "", field_type)
+        base = re.sub(r"<=\d+", "", base)
+        if base in PRIMITIVES:
+            continue
+        if base == "Header":
+            base = "std_msgs/Header"
+        if "/" not in base:
+            base = f"{pkg}/{base}"
+        deps.append(base.replace("/msg/", "/"))
+    return deps
+
+
+def ros2msg_schema(type_name: str) -> str:
+    """The type's .msg text followed by every dependency (depth first), as rosbag2 writes it."""
+    main = _msg_file(type_name).read_text()
+    out, seen = [main.rstrip("\n")], set()
+    stack = _dependencies(type_name, main)
+    while stack:
+        dep = stack.pop(0)
+        if dep in seen:
+            continue
+        seen.add(dep)
+        pkg, name = dep.split("/")
+        text = _msg_file(f"{pkg}/msg/{name}").read_text()
+        out.append("=" * 80 + f"\nMSG: {pkg}/{name}\n" + text.rstrip("\n"))
+        stack.extend(_dependencies(f"{pkg}/msg/{name}", text))
+    return "\n".join(out) + "\n"
+
+
+METADATA = """rosbag2_bagfile_information:
+  version: 9
+  storage_identifier: mcap
+  duration:
+    nanoseconds: {duration}
+  starting_time:
+    nanoseconds_since_epoch: {start}
+  message_count: {count}
+  topics_with_message_count:
+{topics}
+  compression_format: ""
+  compression_mode: ""
+  relative_file_paths:
+    - {file}
+  files:
+    - path: {file}
+      starting_time:
+        nanoseconds_since_epoch: {start}
+      duration:
+        nanoseconds: {duration}
+      message_count: {count}
+  custom_data: ~
+  ros_distro: jazzy
+"""
+
+TOPIC_ENTRY = """    - topic_metadata:
+        name: {name}
+        type: {type}
+        serialization_format: cdr
+        offered_qos_profiles: []
+        type_description_hash: ""
+      message_count: {count}"""
+
+
+class McapBagWriter:
+    """Thread-safe writer of one rosbag2-style MCAP bag (no ROS imports)."""
+
+    def __init__(self, folder, name=None):
+        from mcap.writer import CompressionType, Writer
+
+        self.folder = Path(folder)
+        self.name = name or self.folder.name
+        self.final_path = self.folder / f"{self.name}_0.mcap"
+        self.part_path = self.final_path.with_suffix(".mcap.part")
+        self._fh = open(self.part_path, "wb")
+        self._writer = Writer(self._fh, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library="evtol-transition recorder")
+        self._lock = threading.Lock()
+        self.channels, self.counts, self.types = {}, {}, {}
+        self.first_ns = self.last_ns = None
+        self._sequence = 0
+        self.closed = False
+
+    def add_topic(self, topic, type_name):
+        schema_id = self._writer.register_schema(name=type_name, encoding="ros2msg",
+                                                 data=ros2msg_schema(type_name).encode())
+        self.channels[topic] = self._writer.register_channel(topic=topic, message_encoding="cdr", schema_id=schema_id,
+                                                             metadata={"offered_qos_profiles": ""})
+        self.counts[topic], self.types[topic] = 0, type_name
+
+    def write(self, topic, data: bytes, log_time_ns: int, publish_time_ns: int = None):
+        with self._lock:
+            if self.closed:
+                return
+            self._sequence += 1
+            self._writer.add_message(channel_id=self.channels[topic], log_time=log_time_ns, data=bytes(data),
+                                     publish_time=publish_time_ns or log_time_ns, sequence=self._sequence)
+            self.counts[topic] += 1
+            self.first_ns = log_time_ns if self.first_ns is None else min(self.first_ns, log_time_ns)
+            self.last_ns = log_time_ns if self.last_ns is None else max(self.last_ns, log_time_ns)
+
+    def close(self):
+        with self._lock:
+            if self.closed:
+                return
+            self.closed = True
+            self._writer.finish()
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()
+            os.replace(self.part_path, self.final_path)
+            start = self.first_ns or 0
+            topics = "\n".join(TOPIC_ENTRY.format(name=t, type=self.types[t], count=c) for t, c in self.counts.items())
+            text = METADATA.format(duration=(self.last_ns or start) - start, start=start, count=sum(self.counts.values()),
+                                   topics=topics, file=self.final_path.name)
+            tmp = self.folder / ".metadata.yaml.part"
+            tmp.write_text(text)
+            os.replace(tmp, self.folder / "metadata.yaml")
+
+
+def main(argv=None):
+    import importlib
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    argv = sys.argv[1:] if argv is None else argv
+    folder = Path(argv[0]) if argv else new_recording_dir("recordings", "recording")
+    folder.mkdir(parents=True, exist_ok=True)
+    bag = McapBagWriter(folder)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    rclpy.init(args=None, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = Node("recorder")
+    for topic, type_name in TOPICS:
+        pkg, _, name = type_name.split("/")
+        msg_type = getattr(importlib.import_module(f"{pkg}.msg"), name)
+        bag.add_topic(topic, type_name)
+        latched = topic == "/planner/plan"
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+        def callback(data, topic=topic):
+            bag.write(topic, data, node.get_clock().now().nanoseconds)
+
+        node.create_subscription(msg_type, topic, callback, qos, raw=True)
+    try:
+        while not stop.is_set() and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except ExternalShutdownException:
+        pass
+    finally:
+        bag.close()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        print(f"[recorder] {sum(bag.counts.values())} messages → {bag.final_path}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Real-time simulation node: integrates the shared physics model (numeric back end)."""

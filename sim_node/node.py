@@ -1,0 +1,172 @@
+"""``sim`` node: a thin ROS 2 shell over sim_node.simulator (all physics lives in evtol_planner.model)."""
+from __future__ import annotations
+
+import math
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from std_srvs.srv import Trigger
+
+from evtol_msgs.msg import AircraftState, RotorSpeedSetpoint, RotorTelemetry
+from evtol_planner.config import load_aircraft
+from sim_node.simulator import SetpointError, Simulator
+
+
+def _range(lo, hi, text):
+    return ParameterDescriptor(description=text, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
+
+
+class SimNode(Node):
+    def __init__(self):
+        super().__init__("sim")
+        self.declare_parameter("config", "", ParameterDescriptor(description="aircraft YAML ('' = default)"))
+        self.declare_parameter("physics_rate_hz", 200.0, _range(1.0, 2000.0, "fixed RK4 step rate"))
+        self.declare_parameter("publish_rate_hz", 0.0, _range(0.0, 2000.0, "state publish rate (0 = every step)"))
+        self.declare_parameter("real_time_factor", 1.0, _range(0.01, 1000.0, "sim seconds per wall second"))
+        self.declare_parameter("setpoint_timeout_s", 0.5, _range(0.01, 60.0, "report when setpoints stop"))
+        self.declare_parameter("altitude_m", 0.0, _range(0.0, 5000.0, "initial altitude (0 = config)"))
+        gp = lambda n: self.get_parameter(n).value
+        self.aircraft = load_aircraft(gp("config") or None)
+        self.rate_hz = float(gp("physics_rate_hz"))
+        self.rtf = float(gp("real_time_factor"))
+        self.timeout_s = float(gp("setpoint_timeout_s"))
+        self.sim = Simulator(self.aircraft, 1.0 / self.rate_hz, gp("altitude_m") or None)
+        publish_rate = float(gp("publish_rate_hz")) or self.rate_hz
+        self.publish_every = max(1, round(self.rate_hz / publish_rate))
+        self.state_pub = self.create_publisher(AircraftState, "/sim/state", 100)
+        self.rotor_pub = self.create_publisher(RotorTelemetry, "/sim/rotors", 100)
+        self.odom_pub = self.create_publisher(Odometry, "/sim/odom", 100)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 50)
+        self.create_subscription(RotorSpeedSetpoint, "/planner/rotor_setpoints", self.on_setpoint, 100)
+        self.create_service(Trigger, "/sim/reset", self.on_reset)
+        self.last_setpoint_wall = None
+        self.timed_out = False
+        self.rejected = 0
+        self.accepted = 0
+        self.steps = 0
+        self.overruns = 0
+        self.step_cost_s = 0.0
+        self.wall_start = time.monotonic()
+        self.sim_start = 0.0
+        self.create_timer(min(0.01, 1.0 / self.rate_hz), self.tick)
+        self.create_timer(1.0, self.report)
+
+    # -- callbacks ---------------------------------------------------------------------------
+    def on_setpoint(self, msg: RotorSpeedSetpoint):
+        try:
+            self.sim.set_rotor_speeds([msg.lift_front_rad_s, msg.lift_rear_rad_s, msg.cruise_rad_s])
+        except SetpointError as exc:
+            self.rejected += 1
+            self.diagnose(DiagnosticStatus.ERROR, f"setpoint rejected: {exc}", {"rejected": self.rejected})
+            return
+        self.accepted += 1
+        self.last_setpoint_wall = time.monotonic()
+        if self.timed_out:
+            self.timed_out = False
+            self.diagnose(DiagnosticStatus.OK, "setpoints resumed", {})
+
+    def on_reset(self, request, response):
+        self.sim.reset()
+        self.wall_start, self.sim_start = time.monotonic(), 0.0
+        self.last_setpoint_wall, self.timed_out = None, False
+        response.success, response.message = True, "reset to the initial near-hover state"
+        return response
+
+    def tick(self):
+        now = time.monotonic()
+        if (self.last_setpoint_wall is not None and not self.timed_out
+                and now - self.last_setpoint_wall > self.timeout_s):
+            self.timed_out = True
+            self.diagnose(DiagnosticStatus.WARN, f"setpoint timeout: none for {self.timeout_s} s, holding last",
+                          {"hold_lift_front_rad_s": self.sim.speeds[0]})
+        if self.last_setpoint_wall is None:
+            # idle until the first setpoint: the aircraft waits in its initial near-hover state
+            self.sim_start, self.wall_start = self.sim.sim.time_s, now
+            return
+        target = self.sim_start + (now - self.wall_start) * self.rtf
+        budget_end = now + 0.05      # never block the executor for long
+        while self.sim.sim.time_s + 1e-12 < target:
+            t0 = time.perf_counter()
+            out = self.sim.step()
+            cost = time.perf_counter() - t0
+            self.step_cost_s = 0.95 * self.step_cost_s + 0.05 * cost if self.steps else cost
+            self.steps += 1
+            if self.steps % self.publish_every == 0:
+                self.publish(out)
+            if time.monotonic() > budget_end:
+                self.overruns += 1
+                # fall behind gracefully: re-anchor sim time to the wall clock
+                self.sim_start, self.wall_start = self.sim.sim.time_s, time.monotonic()
+                break
+
+    def publish(self, out):
+        s, sim = self.sim.sim.state, self.sim.sim
+        stamp = self.get_clock().now().to_msg()
+        msg = AircraftState()
+        msg.header.stamp, msg.header.frame_id = stamp, "earth"
+        msg.time_s = sim.time_s
+        msg.u_m_s, msg.w_m_s, msg.theta_rad, msg.q_rad_s, msg.x_m, msg.h_m = (float(v) for v in s)
+        msg.energy_j = sim.energy_j
+        msg.airspeed_m_s = float(math.hypot(s[0], s[1]))
+        msg.alpha_rad, msg.lift_n = float(out.alpha_rad), float(out.lift_n)
+        self.state_pub.publish(msg)
+        rt = RotorTelemetry()
+        rt.header = msg.header
+        n = self.aircraft.lift_rotors_per_group
+        for i, (name, count) in enumerate((("lift_front", n), ("lift_rear", n), ("cruise", 1))):
+            setattr(rt, f"{name}_speed_rad_s", float(self.sim.speeds[i]))
+            setattr(rt, f"{name}_thrust_n", float(out.rotor_thrust_n[i]))
+            setattr(rt, f"{name}_torque_nm", float(out.rotor_torque_nm[i]))
+            setattr(rt, f"{name}_power_w", float(out.rotor_power_w[i]))
+            setattr(rt, f"{name}_group_power_w", float(count * out.rotor_power_w[i]))
+        self.rotor_pub.publish(rt)
+        od = Odometry()
+        od.header.stamp, od.header.frame_id, od.child_frame_id = stamp, "odom", "base_link"
+        # ROS convention: x forward, z up (ENU-like); pitch up positive about −y in that frame
+        od.pose.pose.position.x, od.pose.pose.position.z = float(s[4]), float(s[5])
+        od.pose.pose.orientation.y = float(-math.sin(s[2] / 2))
+        od.pose.pose.orientation.w = float(math.cos(s[2] / 2))
+        od.twist.twist.linear.x, od.twist.twist.linear.z = float(s[0]), float(-s[1])
+        od.twist.twist.angular.y = float(-s[3])
+        self.odom_pub.publish(od)
+
+    def diagnose(self, level, message, values):
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus(level=level, name="sim", message=message, hardware_id="evtol_sim")
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr.status = [st]
+        self.diag_pub.publish(arr)
+        if level != DiagnosticStatus.OK:
+            self.get_logger().warn(message)
+
+    def report(self):
+        budget = 1.0 / (self.rate_hz * self.rtf)
+        self.diagnose(DiagnosticStatus.OK if self.overruns == 0 else DiagnosticStatus.WARN, "timing",
+                      {"steps": self.steps, "step_cost_s": f"{self.step_cost_s:.6f}", "step_budget_s": f"{budget:.6f}",
+                       "overruns": self.overruns, "sim_time_s": f"{self.sim.sim.time_s:.3f}",
+                       "setpoints_accepted": self.accepted, "setpoints_rejected": self.rejected})
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
