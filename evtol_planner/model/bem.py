@@ -176,7 +176,7 @@ class RotorLoads:
 
 
 def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,
-                       tolerance_rad=1e-11, max_iterations=60, guess=None, guess_halfwidth_rad=0.02):
+                       tolerance_rad=1e-11, max_iterations=80, guess=None, guess_halfwidth_rad=0.02):
     """Root of R(φ) per station by a bracketed Illinois regula-falsi search, vectorized.
 
     Bracket (0, π/2) (propeller/hover state). Where R has no sign change there (e.g. a
@@ -210,12 +210,18 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
         tight = np.sign(fg_lo) * np.sign(fg_hi) <= 0
         lo, hi = np.where(tight, g_lo, lo), np.where(tight, g_hi, hi)
         f_lo, f_hi = np.where(tight, fg_lo, f_lo), np.where(tight, fg_hi, f_hi)
+    full_lo, full_hi, full_flo = lo, hi, f_lo
     a, fa, b, fb = lo, f_lo, hi, f_hi
     phi = 0.5 * (a + b)
-    for _ in range(max_iterations):
+    width_ref = np.abs(b - a)
+    for iteration in range(max_iterations):
         denom = fb - fa
         secant = b - fb * (b - a) / np.where(denom == 0.0, 1.0, denom)
         inside = (denom != 0.0) & (secant > np.minimum(a, b)) & (secant < np.maximum(a, b))
+        # safeguard: every third step, bisect where the bracket has not halved since the last check
+        if iteration % 3 == 2:
+            inside = inside & ~(np.abs(b - a) > 0.5 * width_ref)
+            width_ref = np.abs(b - a)
         c = np.where(inside, secant, 0.5 * (a + b))
         fc = residual(c)
         opposite = np.sign(fc) * np.sign(fb) < 0
@@ -223,10 +229,23 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
         a_new = np.where(opposite, b, a)
         fa_new = np.where(opposite, fb, 0.5 * fa)
         a, fa, b, fb = a_new, fa_new, c, fc
-        step = np.abs(c - phi)
         phi = c
-        if np.all((step < tolerance_rad) | (fc == 0.0)):
+        if np.all((np.abs(b - a) < tolerance_rad) | (fc == 0.0)):
             break
+    # Safety net: any station whose φ is not at a sign change of R is re-solved by plain
+    # bisection on its full bracket (guaranteed; rarely needed, so cheap on average).
+    scale = np.abs(omega) * np.abs(geom.r) + np.abs(vx) + 1.0
+    f_phi = residual(phi)
+    at_root = (np.abs(f_phi) <= 1e-9 * scale) | (
+        np.sign(residual(phi - 1e-9)) * np.sign(residual(phi + 1e-9)) <= 0)
+    if not np.all(at_root):
+        a, b, fa = full_lo, full_hi, full_flo
+        for _ in range(60):
+            mid = 0.5 * (a + b)
+            fm = residual(mid)
+            left = np.sign(fm) * np.sign(fa) <= 0
+            a, b, fa = np.where(left, a, mid), np.where(left, mid, b), np.where(left, fa, fm)
+        phi = np.where(at_root, phi, 0.5 * (a + b))
     return phi
 
 

@@ -1,0 +1,83 @@
+"""BEM against CCBlade.jl's exact propeller case, momentum theory and the shipped rotors."""
+import numpy as np
+import pytest
+
+from evtol_planner.model.atmosphere import density_kg_m3
+from evtol_planner.model.aircraft import hover_trim
+from evtol_planner.model.bem import Rotor, rotor_loads
+
+
+class CCBladePolar:
+    """Cl = 6.2α, Cd = 0.008 − 0.003Cl + 0.01Cl² (CCBlade.jl test suite)."""
+
+    def coefficients(self, alpha, ops):
+        cl = 6.2 * alpha
+        return cl, 0.008 - 0.003 * cl + 0.01 * cl * cl
+
+
+@pytest.fixture(scope="module")
+def ccblade_prop():
+    radius = 0.8
+    r = np.linspace(radius / 10, radius, 11)
+    return Rotor(2, radius, 0.0, r, np.full(11, 0.10), np.arctan(1.0 / (2 * np.pi * r)), CCBladePolar(),
+                 tip_loss=False, hub_loss=False, integration="rectangle")
+
+
+# The reference is the aerodynamics4students spreadsheet converged to 1e-6 (CCBlade.jl tsim).
+# Measured: 3.0e-7, 7.3e-7 and 1.03e-5 relative; the windmilling 40 m/s case sits just above
+# 1e-5 (the reference's own convergence), hence its 2e-5 bound.
+@pytest.mark.parametrize("speed, thrust, rel", [(1.0, 1045.361193032356, 1e-5), (20.0, 551.815917391907, 1e-5),
+                                                (40.0, -213.169213043848, 2e-5)])
+def test_ccblade_exact_thrust(ccblade_prop, speed, thrust, rel):
+    loads = rotor_loads(ccblade_prop, 2100 * np.pi / 30, speed, 1.225)
+    assert float(loads.thrust_n) == pytest.approx(thrust, rel=rel)
+
+
+def test_ccblade_exact_coefficients(ccblade_prop):
+    omega, speed, rho, d = 2100 * np.pi / 30, 20.0, 1.225, 1.6
+    loads = rotor_loads(ccblade_prop, omega, speed, rho)
+    n = omega / (2 * np.pi)
+    ct = float(loads.thrust_n) / (rho * n**2 * d**4)
+    cq = float(loads.torque_nm) / (rho * n**2 * d**5)
+    eta = float(loads.thrust_n) * speed / float(loads.power_w)
+    assert ct == pytest.approx(0.056110238632657, rel=1e-5)
+    assert cq == pytest.approx(0.004337202960642, rel=1e-5)
+    assert eta == pytest.approx(0.735350632777002, rel=1e-5)
+
+
+@pytest.mark.parametrize("cfg", ["paper_aircraft", "default_aircraft"])
+def test_hover_momentum_bound(cfg, request):
+    """Ideal power T^1.5/sqrt(2ρA) ≤ BEM power: figure of merit < 1."""
+    ac = request.getfixturevalue(cfg)
+    rho = float(density_kg_m3(100.0))
+    for omega in (60.0, 90.0, 120.0):
+        loads = rotor_loads(ac.lift_rotor, omega, 0.0, rho)
+        area = np.pi * ac.lift_rotor.radius_m**2
+        ideal = float(loads.thrust_n) ** 1.5 / np.sqrt(2 * rho * area)
+        assert 0.3 < ideal / float(loads.power_w) < 1.0
+
+
+def test_hover_trim_of_shipped_aircraft(paper_aircraft, default_aircraft):
+    weight_per_rotor = 3724 * 9.81 / 8
+    omega, thrust, power = hover_trim(default_aircraft)
+    assert thrust == pytest.approx(weight_per_rotor, rel=1e-6)
+    assert 80e3 < power < 95e3              # ≈ 87.5 kW, below the 103,652 W limit
+    assert 900 < omega * 30 / np.pi < 1100  # ≈ 990 rpm
+    _, _, power_paper = hover_trim(paper_aircraft)
+    assert 103_652 < power_paper < 110e3    # ≈ 105.7 kW: just above the stated limit
+
+
+def test_bracketed_solve_zeroes_residual(default_aircraft):
+    from evtol_planner.model.bem import inflow_residual, solve_inflow_angle, station_geometry
+    rotor = default_aircraft.cruise_rotor
+    geom = station_geometry(rotor)
+    for omega, vx in [(0.0, 0.1), (1.0, 40.0), (50.0, 0.0), (150.0, 60.0), (100.0, -3.0)]:
+        phi = solve_inflow_angle(omega, vx, rotor, geom)
+        args = (np.array(omega)[..., None], np.array(vx)[..., None], rotor, geom)
+        res = inflow_residual(phi, *args)
+        assert np.all(np.isfinite(phi))
+        # a root: the residual is ~0, or changes sign within 1e-9 rad (steep where the
+        # table polar stalls, so |R| alone can stay ~1e-4 at a converged φ)
+        small = np.abs(res) < 1e-6 * (omega * rotor.radius_m + abs(vx) + 1)
+        crossing = np.sign(inflow_residual(phi - 1e-9, *args)) * np.sign(inflow_residual(phi + 1e-9, *args)) <= 0
+        assert np.all(small | crossing)

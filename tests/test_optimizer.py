@@ -1,0 +1,60 @@
+"""The optimum: constraints hold, η is consistent, and an adaptive re-simulation reproduces it."""
+import numpy as np
+import pytest
+
+from evtol_planner.model.dynamics import transition_efficiency
+from evtol_planner.ocp.problem import PlanRequest, ProblemCache, RequestError, resolve_request
+from evtol_planner.ocp.resimulate import compare, resimulate, schedule_from_plan
+from evtol_planner.plan import plan_from_solution
+
+
+@pytest.fixture(scope="module")
+def solved(paper_aircraft):
+    cache = ProblemCache(paper_aircraft)
+    sol = cache.solve(PlanRequest(num_control_points=6, intervals=40))
+    return paper_aircraft, sol, plan_from_solution(sol, paper_aircraft)
+
+
+def test_ipopt_converged_and_constraints_hold(solved):
+    ac, sol, plan = solved
+    assert sol.success and sol.status == "Solve_Succeeded"
+    lim, tol = ac.limits, 1e-6
+    p = sol.power_w
+    assert p[:, :2].max() <= lim.lift_power_max_w * (1 + tol) and p[:, :2].min() >= -tol * lim.lift_power_max_w
+    assert p[:, 2].max() <= lim.cruise_power_max_w * (1 + tol)
+    assert np.abs(sol.states[:, 2]).max() <= lim.pitch_max_rad + tol
+    assert abs(sol.states[-1, 5] - sol.states[0, 5]) < 1e-6          # h_f = h_0
+    assert abs(sol.states[-1, 3]) < 1e-9                               # q_f = 0
+    assert plan["final_speed_m_s"] >= 45.0 - 1e-6
+    assert abs(p[-1, 0]) < 1e-3 and abs(p[-1, 1]) < 1e-3              # final lift power = 0
+    assert sol.max_bem_residual < 1e-6
+    assert np.all(sol.rotor_speed_rad_s >= -1e-6)   # bound, within IPOPT bound tolerance
+
+
+def test_efficiency_recomputed_from_states(solved):
+    ac, sol, plan = solved
+    eta = transition_efficiency(ac.mass_kg, ac.gravity_m_s2, sol.states[0], sol.states[-1], sol.energy_j)
+    v = plan["final_speed_m_s"]
+    assert plan["efficiency"] == pytest.approx(eta, rel=1e-12)
+    assert plan["efficiency"] == pytest.approx(0.5 * ac.mass_kg * (v**2 - 0.1**2) / sol.energy_j, rel=1e-3)
+
+
+def test_resimulation_reproduces_the_plan(solved):
+    """DOP853 at rtol 1e-9 through the numeric model: the collocation optimum holds up.
+    Bound for 40 trapezoidal intervals: 1 % in energy and final speed, 1 m in altitude."""
+    ac, sol, plan = solved
+    resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0])
+    cmp = compare(plan, resim, ac)
+    print(cmp)
+    assert abs(cmp["energy_rel_diff"]) < 0.01
+    assert abs(cmp["final_speed_rel_diff"]) < 0.01
+    assert abs(cmp["final_altitude_diff_m"]) < 1.0
+
+
+@pytest.mark.parametrize("field, value", [("final_speed_m_s", float("nan")), ("final_speed_m_s", -3.0),
+                                          ("num_control_points", 3), ("num_control_points", 25),
+                                          ("mass_kg", float("inf")), ("lift_rotor_diameter_m", 50.0)])
+def test_bad_requests_name_the_field(paper_aircraft, field, value):
+    with pytest.raises(RequestError) as exc:
+        resolve_request(PlanRequest(**{field: value}), paper_aircraft)
+    assert field in str(exc.value) and "allowed range" in str(exc.value)

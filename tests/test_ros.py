@@ -1,0 +1,102 @@
+"""ROS 2 interfaces between processes on loopback, and the end-to-end run with recording."""
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).parent
+
+
+def test_interfaces_import():
+    from evtol_msgs.action import PlanTransition as A
+    from evtol_msgs.msg import AircraftState, RotorSpeedSetpoint, RotorTelemetry, TransitionPlan
+    from evtol_msgs.srv import PlanTransition as S
+    assert hasattr(RotorSpeedSetpoint(), "cruise_rad_s") and hasattr(AircraftState(), "h_m")
+    assert hasattr(RotorTelemetry(), "lift_front_group_power_w") and hasattr(TransitionPlan(), "lift_front_control_points_rad_s")
+    assert hasattr(S.Request(), "mass_kg") and hasattr(A.Feedback(), "constraint_violation")
+
+
+@pytest.fixture(scope="module")
+def ros():
+    import rclpy
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    peer = subprocess.Popen([sys.executable, str(HERE / "ros_peer.py"), "60"])
+    rclpy.init()
+    node = rclpy.create_node("test_client")
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()
+    peer.terminate()
+    peer.wait(10)
+
+
+def _spin_until(node, cond, timeout):
+    import rclpy
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and not cond():
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return cond()
+
+
+def test_message_round_trip_between_processes(ros):
+    from evtol_msgs.msg import AircraftState, RotorSpeedSetpoint
+    got = []
+    ros.create_subscription(AircraftState, "/peer/state", got.append, 10)
+    pub = ros.create_publisher(RotorSpeedSetpoint, "/peer/setpoint", 10)
+
+    def send_and_check():
+        pub.publish(RotorSpeedSetpoint(lift_front_rad_s=101.5, lift_rear_rad_s=99.25, cruise_rad_s=12.0))
+        return bool(got)
+    assert _spin_until(ros, send_and_check, 30)
+    assert (got[0].u_m_s, got[0].w_m_s, got[0].theta_rad) == (101.5, 99.25, 12.0)
+
+
+def test_service_and_action_between_processes(ros):
+    from rclpy.action import ActionClient
+    from evtol_msgs.action import PlanTransition as A
+    from evtol_msgs.srv import PlanTransition as S
+    cli = ros.create_client(S, "/peer/plan")
+    assert cli.wait_for_service(timeout_sec=30)
+    fut = cli.call_async(S.Request(final_speed_m_s=45.0))
+    assert _spin_until(ros, fut.done, 10)
+    assert fut.result().success and fut.result().plan.energy_j == 90.0
+    ac = ActionClient(ros, A, "/peer/plan_transition")
+    assert ac.wait_for_server(timeout_sec=30)
+    feedback = []
+    gf = ac.send_goal_async(A.Goal(num_control_points=8), feedback_callback=lambda f: feedback.append(f.feedback))
+    assert _spin_until(ros, gf.done, 10) and gf.result().accepted
+    rf = gf.result().get_result_async()
+    assert _spin_until(ros, rf.done, 10)
+    assert rf.result().result.message == "goal 8"
+    assert [f.iteration for f in feedback] == [0, 1, 2]
+
+
+def test_end_to_end_run_records_everything(tmp_path):
+    """planner + sim + recorder as processes: plan (paper-code aircraft, 20 intervals), fly 3 s,
+    record; the bag reads back with rosbags (independent reader) and the state evolves."""
+    from evtol_planner.config import PAPER_CODE_CONFIG
+    cmd = [str(Path(sys.executable).parent / "evtol-planner"), "run", "--config", str(PAPER_CODE_CONFIG),
+           "--intervals", "20", "--fly-seconds", "3", "--record", str(tmp_path), "--name", "e2e"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=400)
+    print(proc.stdout[-3000:], proc.stderr[-3000:])
+    assert proc.returncode == 0
+    assert "horizontal speed: planned" in proc.stdout
+    bags = list(tmp_path.glob("*_e2e"))
+    assert len(bags) == 1 and (bags[0] / "metadata.yaml").exists()
+    assert not list(bags[0].glob("*.part"))
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    counts, speeds = {}, []
+    with AnyReader([bags[0]], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if conn.topic == "/sim/state":
+                speeds.append(msg.u_m_s)
+    for topic in ("/planner/plan", "/planner/rotor_setpoints", "/sim/state", "/sim/rotors", "/sim/odom"):
+        assert counts.get(topic, 0) > 0, topic
+    assert counts["/sim/state"] >= 100            # 3 s at 50 Hz
+    assert speeds[-1] > speeds[0] + 5.0           # the cruise rotor accelerates the aircraft
