@@ -76,7 +76,7 @@ def cmd_simulate(args):
         schedule, duration = schedule_from_plan(plan), float(plan["duration_s"])
         x0 = np.array([plan["states"][n][0] for n in ("u_m_s", "w_m_s", "theta_rad", "q_rad_s", "x_m", "h_m")])
     resim = resimulate(aircraft, schedule, duration, x0)
-    print(f"re-simulated {duration:.3f} s (DOP853, rtol 1e-9): E = {resim['energy_j'] / 1e6:.4f} MJ, "
+    print(f"re-simulated {duration:.3f} s (DOP853, rtol 1e-8): E = {resim['energy_j'] / 1e6:.4f} MJ, "
           f"final speed {resim['final_speed_m_s']:.3f} m/s, final h {resim['states']['h_m'][-1]:.3f} m")
     if plan is not None:
         cmp = compare(plan, resim, aircraft)

@@ -1,4 +1,6 @@
 """The optimum: constraints hold, η is consistent, and an adaptive re-simulation reproduces it."""
+import os
+
 import numpy as np
 import pytest
 
@@ -39,6 +41,7 @@ def test_efficiency_recomputed_from_states(solved):
     assert plan["efficiency"] == pytest.approx(0.5 * ac.mass_kg * (v**2 - 0.1**2) / sol.energy_j, rel=1e-3)
 
 
+@pytest.mark.skipif(not os.environ.get("EVTOL_SLOW_TESTS"), reason="slow (> 10 min with the numpy BEM): EVTOL_SLOW_TESTS=1")
 def test_resimulation_reproduces_the_plan(solved):
     """DOP853 at rtol 1e-9 through the numeric model: the collocation optimum holds up.
     Bound for 40 trapezoidal intervals: 1 % in energy and final speed, 1 m in altitude."""

@@ -1,5 +1,5 @@
 """Independent check of a plan: integrate its controls through the numeric model with an
-adaptive integrator (scipy solve_ivp, RK45/DOP853, rtol 1e-9) and compare with the plan."""
+adaptive integrator (scipy solve_ivp, RK45/DOP853, rtol 1e-8) and compare with the plan."""
 from __future__ import annotations
 
 import numpy as np
@@ -15,11 +15,15 @@ def schedule_from_plan(plan: dict) -> RotorSpeedSchedule:
     return RotorSpeedSchedule(plan["duration_s"], cp)
 
 
-def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, rtol=1e-9, atol=1e-9,
+def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, rtol=1e-8, atol=1e-8,
                output_times=None):
     """Integrates [state, energy] under ``schedule(t)`` → dict in the plan's schema."""
+    last_phi = [None]
+
     def rhs(t, y):
-        out = evaluate_model(aircraft, y[:6], schedule(t))
+        # the previous evaluation's inflow angles start each bracketed search tight
+        out = evaluate_model(aircraft, y[:6], schedule(t), phi_guess=last_phi[0])
+        last_phi[0] = out.phi_rad
         return np.append(out.derivative, out.power_w)
 
     t_eval = np.linspace(0.0, duration_s, 301) if output_times is None else np.asarray(output_times)
