@@ -13,8 +13,8 @@ import numpy as np
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+from .ros_main import run_node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from std_srvs.srv import Trigger
@@ -23,7 +23,7 @@ from evtol_msgs.action import PlanTransition as PlanTransitionAction
 from evtol_msgs.msg import RotorSpeedSetpoint, TransitionPlan
 from evtol_msgs.srv import PlanTransition as PlanTransitionSrv
 
-from .config import ConfigError, load_aircraft
+from .config import load_aircraft
 from .ocp.problem import ProblemCache, RequestError, resolve_request
 from .ocp.resimulate import schedule_from_plan
 from .plan import plan_from_solution
@@ -168,23 +168,7 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as exc:
-        print(f"evtol-planner-node: {exc}")
-        raise SystemExit(2)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_node(PlannerNode, "evtol-planner-node", threads=4, args=args)
 
 
 if __name__ == "__main__":

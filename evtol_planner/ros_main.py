@@ -1,0 +1,28 @@
+"""The one ``main`` of every node process: init, spin, clean shutdown, config errors as a
+message (exit 2) rather than a traceback."""
+from __future__ import annotations
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+from .config import ConfigError
+
+
+def run_node(make_node, program: str, threads: int = 1, args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as exc:
+        print(f"{program}: {exc}")
+        raise SystemExit(2)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
