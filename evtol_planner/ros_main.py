@@ -3,13 +3,18 @@ message (exit 2) rather than a traceback."""
 from __future__ import annotations
 
 import rclpy
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
 from .config import ConfigError
 
 
 def run_node(make_node, program: str, threads: int = 1, args=None):
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except _rclpy.RCLError as exc:
+        print(f"{program}: bad ROS arguments: {exc}")
+        raise SystemExit(2)
     node = None
     try:
         node = make_node()

@@ -53,7 +53,10 @@ def run(args) -> int:
     children = Children()
     record_dir = None
     try:
-        common = ["--ros-args", "-p", f"config:={args.config}", "-p", f"real_time_factor:={float(args.real_time_factor)}"]
+        from .config import DEFAULT_CONFIG
+        # an empty ROS parameter value does not parse: always pass a path
+        config = str(Path(args.config).resolve()) if args.config else str(DEFAULT_CONFIG)
+        common = ["--ros-args", "-p", f"config:={config}", "-p", f"real_time_factor:={float(args.real_time_factor)}"]
         if args.record:
             from .telemetry.recorder import new_recording_dir
             record_dir = new_recording_dir(args.record, args.name)

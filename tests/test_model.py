@@ -45,13 +45,8 @@ def _numeric_vs_casadi(ac, state, speeds):
     node = _NODES.setdefault(ac.name, build_node_function(ac))
     out = evaluate_model(ac, state, speeds)
     phi = np.concatenate([out.phi_rad[0][0], out.phi_rad[0][1], out.phi_rad[1]])
-    cl, cd = [], []
-    for rotor, rows in rotor_groups(ac):
-        twist = rotor.normalized_stations()[2]
-        c_l, c_d = rotor.airfoil.coefficients(twist - phi[rows], __import__("evtol_planner.model.backend", fromlist=["NUMPY"]).NUMPY)
-        cl.append(np.broadcast_to(c_l, twist.shape)), cd.append(np.broadcast_to(c_d, twist.shape))
     p = [ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m]
-    res = node(state, speeds, phi, np.concatenate(cl), np.concatenate(cd), p)
+    res = node(state, speeds, phi, p)
     return out, [np.asarray(r).ravel() for r in res]
 
 

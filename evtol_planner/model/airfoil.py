@@ -5,7 +5,9 @@ Two kinds, both smooth so that the optimizer sees continuous derivatives:
   Cl = 2πα, Cd = 0.005 + 0.5α², no stall);
 - ``TablePolar``: a table (α, Cl, Cd) interpolated by a C² cubic B-spline. The numeric back
   end evaluates it with scipy's BSpline, the CasADi back end with ``casadi.bspline`` built from
-  the very same knots and coefficients, so both agree to rounding.
+  the very same knots and coefficients, so both agree to rounding. The CasADi spline is wrapped
+  in a never-inlined function so that SX expressions (the optimizer's node functions) can call
+  it and differentiate through it to second order.
 """
 from __future__ import annotations
 
@@ -27,6 +29,29 @@ class AnalyticPolar:
         cl = self.cl0 + self.cl_alpha_per_rad * alpha_rad
         cd = self.cd0 + self.cd1_per_rad * alpha_rad + self.cd2_per_rad2 * alpha_rad**2
         return cl, cd
+
+    def taylor(self, alpha_rad, ops):
+        """(Cl, dCl/dα, d²Cl/dα², Cd, dCd/dα, d²Cd/dα²) at α."""
+        one = 0 * alpha_rad + 1
+        return (self.cl0 + self.cl_alpha_per_rad * alpha_rad, self.cl_alpha_per_rad * one, 0 * one,
+                self.cd0 + self.cd1_per_rad * alpha_rad + self.cd2_per_rad2 * alpha_rad**2,
+                self.cd1_per_rad + 2 * self.cd2_per_rad2 * alpha_rad, 2 * self.cd2_per_rad2 * one)
+
+
+@dataclass(frozen=True, eq=False)
+class TaylorPolar:
+    """Second-order Taylor model of a polar about α0 (values and derivatives given, e.g. as
+    CasADi symbols). At α = α0 its value, slope and curvature are the polar's own: the
+    optimizer differentiates this instead of the spline (see ocp/separable.py)."""
+
+    alpha0: object
+    cl: tuple   # (value, slope, curvature)
+    cd: tuple
+
+    def coefficients(self, alpha_rad, ops):
+        d = alpha_rad - self.alpha0
+        return (self.cl[0] + d * (self.cl[1] + 0.5 * d * self.cl[2]),
+                self.cd[0] + d * (self.cd[1] + 0.5 * d * self.cd[2]))
 
 
 class PolarTableError(ValueError):
@@ -80,8 +105,35 @@ class TablePolar:
             a = ca.MX.sym("alpha")
             outs = [ca.bspline(a, ca.DM(s.c).T, [list(s.t)], [3], 1, {}) for s in self._splines]
             object.__setattr__(self, "_casadi_functions",
-                               ca.Function("airfoil_polar", [a], outs, ["alpha"], ["cl", "cd"]))
+                               ca.Function("airfoil_polar", [a], outs, ["alpha"], ["cl", "cd"],
+                                           {"never_inline": True}))
         return self._casadi_functions
+
+    def _casadi_taylor(self):
+        import casadi as ca
+
+        if getattr(self, "_taylor_functions", None) is None:
+            a = ca.MX.sym("alpha")
+            outs = []
+            for spline in self._splines:
+                for order in range(3):
+                    s = spline.derivative(order) if order else spline
+                    outs.append(ca.bspline(a, ca.DM(s.c[:len(s.t) - s.k - 1]).T, [list(s.t)], [s.k], 1, {}))
+            object.__setattr__(self, "_taylor_functions", ca.Function("airfoil_taylor", [a], outs))
+        return self._taylor_functions
+
+    def taylor(self, alpha_rad, ops):
+        """(Cl, dCl/dα, d²Cl/dα², Cd, dCd/dα, d²Cd/dα²) at α (CasADi: an MX row vector of α)."""
+        lo, hi = self.alpha_range_rad
+        inside = (alpha_rad >= lo) * (alpha_rad <= hi)
+        a = ops.fmin(ops.fmax(alpha_rad, lo), hi)
+        if ops.name == "numpy":
+            out = []
+            for spline in self._splines:
+                out += [spline(a), spline.derivative(1)(a) * inside, spline.derivative(2)(a) * inside]
+            return tuple(out)
+        values = self._casadi_taylor().map(a.shape[1])(a)
+        return tuple(v if i % 3 == 0 else v * inside for i, v in enumerate(values))
 
     def coefficients(self, alpha_rad, ops):
         """(Cl, Cd) at α, clamped to the table's α range (a full −180°..180° table never clamps)."""

@@ -25,14 +25,16 @@ from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sp
 
+from ..model.airfoil import TaylorPolar
 from ..model.aircraft import Aircraft, evaluate_model, hover_trim
-from ..model.airfoil import AnalyticPolar
 from ..model.atmosphere import density_kg_m3
 from ..model.backend import CASADI
 from ..model.bem import (PHI_EPS, aerodynamic_speed_rad_s, inflow_residual, integrate_loads, rotor_loads,
                          solve_inflow_angle, station_geometry, station_loads)
 from ..model.dynamics import RotorForces, horizontal_speed_m_s, state_derivative, transition_efficiency
+from .separable import SeparableNLP
 from .splines import knot_fractions, natural_spline_matrix
 
 TRANSCRIPTIONS = ("collocation", "paper")
@@ -110,18 +112,6 @@ def resolve_request(request: PlanRequest, aircraft: Aircraft) -> PlanRequest:
 # ----------------------------------------------------------------------------------------------
 # The model at one evaluation point, on the CasADi back end
 # ----------------------------------------------------------------------------------------------
-class _GivenCoefficients:
-    """Stands in for an airfoil inside the SX node function: the section coefficients are
-    inputs there, computed outside on the flat vector α = twist − Φ (see ``polar_coefficients``),
-    so a table polar (casadi.bspline, MX only) costs one mapped call for the whole NLP."""
-
-    def __init__(self, cl, cd):
-        self.cl, self.cd = cl, cd
-
-    def coefficients(self, alpha_rad, ops):
-        return self.cl, self.cd
-
-
 def rotor_groups(aircraft: Aircraft):
     """(rotor, slice of Φ rows) for front lift, rear lift and cruise rotors."""
     n_l, n_c = aircraft.lift_rotor.num_evaluated, aircraft.cruise_rotor.num_evaluated
@@ -129,54 +119,91 @@ def rotor_groups(aircraft: Aircraft):
             (aircraft.cruise_rotor, slice(2 * n_l, 2 * n_l + n_c)))
 
 
-def build_node_function(aircraft: Aircraft) -> ca.Function:
-    """(state, Ω[3], Φ, Cl, Cd, p=[mass, R_lift, R_cruise]) → (ẋ, P per rotor[3], normalized BEM
-    residuals, α, L, T per rotor[3], Q per rotor[3]), as an SX function of one evaluation point."""
+POLAR_DATA_ROWS = 7   # per station: α0, Cl, Cl', Cl'', Cd, Cd', Cd''
+
+
+def build_node_function(aircraft: Aircraft, polar_data=False) -> ca.Function:
+    """(state, Ω[3], Φ, p=[mass, R_lift, R_cruise]) → (ẋ, P per rotor[3], normalized BEM
+    residuals, α, L, T per rotor[3], Q per rotor[3]), as an SX function of one evaluation point
+    (eqs 1–6, 14–21 on the CasADi back end; a table polar enters as a never-inlined spline call).
+    With ``polar_data`` the polar is instead a 4th input, its Taylor data at every station
+    (POLAR_DATA_ROWS × nΦ, see ``polar_taylor``)."""
     groups = rotor_groups(aircraft)
     n_phi = groups[-1][1].stop
     x = ca.SX.sym("state", 6)
     omega = ca.SX.sym("omega", 3)
     phi = ca.SX.sym("phi", n_phi)
-    cl = ca.SX.sym("cl", n_phi)
-    cd = ca.SX.sym("cd", n_phi)
     p = ca.SX.sym("p", 3)
+    data = ca.SX.sym("polar", POLAR_DATA_ROWS * n_phi) if polar_data else None
     u, w, h = x[0], x[1], x[5]
     rho = density_kg_m3(h, CASADI)
-    axial = (-w, -w, u)
+    axial = (-w, -w, u)      # lift rotors see −w (up is −z), the cruise rotor sees u
     radius = (p[1], p[1], p[2])
     thrusts, torques, powers, residuals = [], [], [], []
     for i, (rotor, rows) in enumerate(groups):
-        section = replace(rotor, airfoil=_GivenCoefficients(cl[rows], cd[rows]))
+        if data is not None:
+            d = [data[j * n_phi:(j + 1) * n_phi][rows] for j in range(POLAR_DATA_ROWS)]
+            rotor = replace(rotor, airfoil=TaylorPolar(d[0], (d[1], d[2], d[3]), (d[4], d[5], d[6])))
         geom = station_geometry(rotor, radius[i], column=True)
         vx, om, phi_g = axial[i], omega[i], phi[rows]
         tip_speed = aerodynamic_speed_rad_s(om, CASADI) * geom.r
-        residual = inflow_residual(phi_g, om, vx, section, geom, CASADI)
+        residual = inflow_residual(phi_g, om, vx, rotor, geom, CASADI)
         residuals.append(residual / ca.sqrt(tip_speed**2 + vx**2 + 1.0))
-        dt, dq = station_loads(phi_g, om, vx, rho, section, geom, CASADI)
+        dt, dq = station_loads(phi_g, om, vx, rho, rotor, geom, CASADI)
         thrust, torque = integrate_loads(dt, dq, geom, CASADI)
         thrusts.append(thrust)
         torques.append(torque)
         powers.append(torque * om)     # P = QΩ
     forces = RotorForces(*thrusts, *powers)
     xdot, extras = state_derivative(aircraft, [x[i] for i in range(6)], forces, mass_kg=p[0], ops=CASADI)
-    return ca.Function("node", [x, omega, phi, cl, cd, p],
+    return ca.Function("node", [x, omega, phi, p] + ([data] if polar_data else []),
                        [ca.vertcat(*xdot), ca.vertcat(*powers), ca.vertcat(*residuals), extras["alpha_rad"],
                         extras["lift_n"], ca.vertcat(*thrusts), ca.vertcat(*torques)],
-                       ["state", "omega", "phi", "cl", "cd", "p"],
+                       ["state", "omega", "phi", "p"] + (["polar"] if polar_data else []),
                        ["xdot", "power", "residual", "alpha", "lift", "thrust", "torque"])
 
 
-def polar_coefficients(aircraft: Aircraft, phi):
-    """Cl, Cd (nΦ × M, CasADi MX) at α = twist − Φ for every station and evaluation point."""
-    cl_rows, cd_rows = [], []
+def polar_taylor(aircraft: Aircraft, phi):
+    """Point data for the polar: (POLAR_DATA_ROWS·nΦ × M) MX of α0 = twist − Φ and the polar's
+    value, slope and curvature there, for every station and evaluation point (one vectorized
+    spline evaluation for the whole grid)."""
+    rows_out = [[] for _ in range(POLAR_DATA_ROWS)]
     for rotor, rows in rotor_groups(aircraft):
         twist = ca.DM(rotor.normalized_stations()[2])
         block = phi[rows, :]
         alpha = ca.repmat(twist, 1, block.shape[1]) - block
-        cl, cd = rotor.airfoil.coefficients(ca.vec(alpha), CASADI)
-        cl_rows.append(ca.reshape(cl, alpha.shape[0], alpha.shape[1]))
-        cd_rows.append(ca.reshape(cd, alpha.shape[0], alpha.shape[1]))
-    return ca.vertcat(*cl_rows), ca.vertcat(*cd_rows)
+        values = rotor.airfoil.taylor(ca.vec(alpha).T, CASADI)
+        rows_out[0].append(alpha)
+        for j, v in enumerate(values):
+            rows_out[j + 1].append(ca.reshape(v, alpha.shape[0], alpha.shape[1]))
+    return ca.vertcat(*[ca.vertcat(*r) for r in rows_out])
+
+
+def build_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
+    """The collocation NLP's point function φ(w, p, q), w = [X/σ_x (6), Ω/σ_Ω (3), Φ, T/σ_T],
+    p = [mass, R_lift, R_cruise, 1/n], q = polar Taylor data: y = [T·ẋ/(2n)/σ_x (6),
+    T·P_total/n/σ_E, BEM residuals, P_lift,f/P_max, P_lift,r/P_max, P_cruise/P_max, horizontal
+    speed]: everything nonlinear the trapezoidal transcription needs at one node, the rest
+    being linear in z and y (see separable.py)."""
+    lim = aircraft.limits
+    n_phi = node.size1_in(2)
+    w = ca.SX.sym("w", 6 + 3 + n_phi + 1)
+    p = ca.SX.sym("p", 4)
+    q = ca.SX.sym("q", node.size1_in(4))
+    x = w[0:6] * ca.DM(STATE_SCALE)
+    omega = w[6:9] * SPEED_SCALE_RAD_S
+    phi = w[9:9 + n_phi]
+    duration = w[-1] * TIME_SCALE_S
+    inv_intervals = p[3]
+    xdot, power, residual, *_ = node(x, omega, phi, p[:3], q)
+    total_power = aircraft.lift_rotors_per_group * (power[0] + power[1]) + power[2]
+    y = ca.vertcat(duration * xdot * inv_intervals / 2 / ca.DM(STATE_SCALE),
+                   duration * total_power * inv_intervals / ENERGY_SCALE_J,
+                   residual,
+                   power[0] / lim.lift_power_max_w, power[1] / lim.lift_power_max_w,
+                   power[2] / lim.cruise_power_max_w,
+                   horizontal_speed_m_s(x[0], x[1], x[2], CASADI))
+    return ca.Function("point", [w, p, q], [y], ["w", "p", "q"], ["y"])
 
 
 # ----------------------------------------------------------------------------------------------
@@ -254,10 +281,7 @@ class Solution:
 class TransitionProblem:
     """One NLP structure (aircraft, N, transcription, intervals), reusable across requests."""
 
-    def __init__(self, aircraft: Aircraft, num_control_points=8, transcription="collocation", intervals=None,
-                 symbolic="sx", hessian="exact"):
-        self.symbolic = symbolic
-        self.hessian = hessian
+    def __init__(self, aircraft: Aircraft, num_control_points=8, transcription="collocation", intervals=None):
         if transcription not in TRANSCRIPTIONS:
             raise RequestError("transcription", transcription, f"one of {list(TRANSCRIPTIONS)}")
         t0 = time.perf_counter()
@@ -267,14 +291,12 @@ class TransitionProblem:
         self.intervals = int(intervals or DEFAULT_INTERVALS[transcription])
         self.node = build_node_function(aircraft)
         self.n_phi = self.node.size1_in(2)
-        self.all_analytic = all(isinstance(r.airfoil, AnalyticPolar) for r in (aircraft.lift_rotor, aircraft.cruise_rotor))
         self._lock = threading.Lock()
         self._build()
         self.build_time_s = time.perf_counter() - t0
 
-    # -- layout of the decision vector z = [c (3N), T, X (6K, collocation only), Φ (nΦ·M)] -----
+    # -- layout of the decision vector z = [c (3N), T, X (6K, collocation only), Ω (3M), Φ (nΦ·M)]
     def _build(self):
-        ac, lim = self.aircraft, self.aircraft.limits
         n, N = self.intervals, self.num_control_points
         collocation = self.transcription == "collocation"
         node_fracs = np.linspace(0.0, 1.0, n + 1)
@@ -285,96 +307,178 @@ class TransitionProblem:
             eval_fracs = np.sort(np.concatenate([node_fracs, (node_fracs[:-1] + node_fracs[1:]) / 2]))
         self.node_fractions, self.eval_fractions = node_fracs, eval_fracs
         M = len(eval_fracs)
-        S = ca.DM(natural_spline_matrix(N, eval_fracs))          # Ω(τ) = S c, (M × N)
         n_states = 6 * (n + 1) if collocation else 0
         # Ω at every evaluation point is its own variable tied to the splines by linear
         # constraints Ω = S c: the nonlinear model then depends only on per-point variables and
-        # T, so the Hessian of the Lagrangian is block-diagonal plus one row for T (cheap to
-        # colour and to factorize) instead of coupling every control point to every station.
-        nz = 3 * N + 1 + n_states + 3 * M + self.n_phi * M
-        # SX throughout when every polar is analytic (fast, exact Hessian by SX AD); table polars
-        # need casadi.bspline, which exists only in MX.
-        sym = ca.SX if (self.all_analytic and self.symbolic == "sx") else ca.MX
-        z = sym.sym("z", nz)
-        p = sym.sym("p", 4)    # mass, lift radius, cruise radius, initial altitude
+        # T, so the Hessian of the Lagrangian is block-diagonal plus one row for T.
+        self.nz = 3 * N + 1 + n_states + 3 * M + self.n_phi * M
+        self.M = M
+        offset = 3 * N + 1
+        self.layout = {"N": N, "offset_states": offset, "n_states": n_states,
+                       "offset_omega": offset + n_states, "offset_phi": offset + n_states + 3 * M,
+                       "node_cols": list(range(M)) if collocation else list(range(0, M, 2))}
+        self._callback = None
+        nlp, extra_options, self.g_slices = (self._collocation_nlp() if collocation else self._paper_nlp())
+        self.ng = nlp["g"].shape[0]
+        self._callback = _IterationCallback(self.nz, self.ng, 4)
+        opts = {"ipopt": {"print_level": 0, "tol": 1e-8, "constr_viol_tol": 1e-8, "max_iter": 1500,
+                          "mu_strategy": "adaptive", "sb": "yes"},
+                "print_time": False, "iteration_callback": self._callback,
+                "iteration_callback_ignore_errors": False, **extra_options}
+        self.solver = ca.nlpsol("transition", "ipopt", nlp, opts)
+        self.outputs = self._outputs_function()
+
+    def _split(self, z):
+        """(c [rad/s], T [s], X [physical, 6×K] or None, Ω [rad/s, 3×M], Φ [nΦ×M]) of z."""
+        N, lay, M = self.num_control_points, self.layout, self.M
         c = ca.reshape(z[:3 * N], 3, N) * SPEED_SCALE_RAD_S
         duration = z[3 * N] * TIME_SCALE_S
-        offset = 3 * N + 1
-        omega = ca.reshape(z[offset + n_states:offset + n_states + 3 * M], 3, M) * SPEED_SCALE_RAD_S
-        phi = ca.reshape(z[offset + n_states + 3 * M:], self.n_phi, M)
-        spline_defect = (omega - ca.mtimes(c, S.T)) / SPEED_SCALE_RAD_S   # Ω(τ) = S c
-        cl, cd = polar_coefficients(ac, phi)
+        X = None
+        if lay["n_states"]:
+            X = ca.reshape(z[lay["offset_states"]:lay["offset_omega"]], 6, self.intervals + 1) * ca.DM(STATE_SCALE)
+        omega = ca.reshape(z[lay["offset_omega"]:lay["offset_phi"]], 3, M) * SPEED_SCALE_RAD_S
+        phi = ca.reshape(z[lay["offset_phi"]:], self.n_phi, M)
+        return c, duration, X, omega, phi
+
+    def _collocation_nlp(self):
+        """Trapezoidal collocation as a separable NLP: the same constraints the paper states,
+        with exact derivatives assembled from one point function (separable.py)."""
+        ac, n, N, M = self.aircraft, self.intervals, self.num_control_points, self.M
+        lay, n_phi = self.layout, self.n_phi
+        point = build_point_function(ac, build_node_function(ac, polar_data=True))
+        ny = point.size1_out(0)
+        Y_F, Y_E, Y_R, Y_P, Y_V = 0, 6, 7, 7 + n_phi, 7 + n_phi + 3      # rows of y
+        # w_k = [X_k, Ω_k, Φ_k, T] as positions in z
+        k = np.arange(M)
+        index = np.concatenate([lay["offset_states"] + 6 * k[None, :] + np.arange(6)[:, None],
+                                lay["offset_omega"] + 3 * k[None, :] + np.arange(3)[:, None],
+                                lay["offset_phi"] + n_phi * k[None, :] + np.arange(n_phi)[:, None],
+                                np.full((1, M), 3 * N)])
+        S = natural_spline_matrix(N, self.eval_fractions)                 # Ω(τ_k) = S c
+        rows_a, cols_a, vals_a, rows_b, cols_b, vals_b = [], [], [], [], [], []
+        slices, row = {}, 0
+
+        def block(name, size):
+            nonlocal row
+            slices[name] = slice(row, row + size)
+            row += size
+            return slices[name].start
+
+        def y_col(k_, r):
+            return k_ * ny + r
+
+        # dynamics: (X_{k+1} − X_k)/σ_x − T/(2n)(ẋ_k + ẋ_{k+1})/σ_x = 0
+        r0 = block("dynamics", 6 * n)
+        for kk in range(n):
+            for i in range(6):
+                r = r0 + 6 * kk + i
+                rows_a += [r, r]
+                cols_a += [lay["offset_states"] + 6 * (kk + 1) + i, lay["offset_states"] + 6 * kk + i]
+                vals_a += [1.0, -1.0]
+                rows_b += [r, r]
+                cols_b += [y_col(kk, Y_F + i), y_col(kk + 1, Y_F + i)]
+                vals_b += [-1.0, -1.0]
+        # spline: Ω_k − S c = 0 (scaled alike)
+        r0 = block("spline", 3 * M)
+        for kk in range(M):
+            for i in range(3):
+                r = r0 + 3 * kk + i
+                rows_a.append(r), cols_a.append(lay["offset_omega"] + 3 * kk + i), vals_a.append(1.0)
+                for j in range(N):
+                    rows_a.append(r), cols_a.append(3 * j + i), vals_a.append(-S[kk, j])
+        # BEM residual R(Φ) = 0 at every station and node (eq 14)
+        r0 = block("bem_residual", n_phi * M)
+        for kk in range(M):
+            for i in range(n_phi):
+                rows_b.append(r0 + n_phi * kk + i), cols_b.append(y_col(kk, Y_R + i)), vals_b.append(1.0)
+        r0 = block("lift_power", 2 * M)
+        for kk in range(M):
+            for i in range(2):
+                rows_b.append(r0 + 2 * kk + i), cols_b.append(y_col(kk, Y_P + i)), vals_b.append(1.0)
+        r0 = block("cruise_power", M)
+        for kk in range(M):
+            rows_b.append(r0 + kk), cols_b.append(y_col(kk, Y_P + 2)), vals_b.append(1.0)
+        for name in ("pitch", "altitude_band", "final_altitude"):
+            block(name, 0)       # bounds on X in this transcription
+        r0 = block("final_speed", 1)
+        rows_b.append(r0), cols_b.append(y_col(M - 1, Y_V)), vals_b.append(1.0)
+        block("final_pitch_rate", 0)
+        ng = row
+        A = sp.csc_matrix((vals_a, (rows_a, cols_a)), shape=(ng, self.nz))
+        B = sp.csc_matrix((vals_b, (rows_b, cols_b)), shape=(ng, ny * M))
+        # objective E = Σ_k (T/n) w_k P_k, trapezoid weights (eq 24)
+        weights = np.zeros(ny * M)
+        weights[Y_E::ny] = 1.0
+        weights[Y_E] = weights[(M - 1) * ny + Y_E] = 0.5
+        self.separable = SeparableNLP(point, index, self.nz, 4, A, B, weights,
+                                      point_parameters=lambda p: ca.vertcat(p[:3], 1.0 / n),
+                                      point_data=lambda z, p: polar_taylor(ac, self._split(z)[4]))
+        return self.separable.nlp, self.separable.options(), slices
+
+    def _paper_nlp(self):
+        """The paper's explicit-midpoint march (states follow from the controls, as in Ozone),
+        as one SX graph differentiated by CasADi."""
+        ac, lim, n, N, M = self.aircraft, self.aircraft.limits, self.intervals, self.num_control_points, self.M
+        z = ca.SX.sym("z", self.nz)
+        p = ca.SX.sym("p", 4)    # mass, lift radius, cruise radius, initial altitude
+        c, duration, _, omega, phi = self._split(z)
+        S = ca.DM(natural_spline_matrix(N, self.eval_fractions))
+        spline_defect = (omega - ca.mtimes(c, S.T)) / SPEED_SCALE_RAD_S
         dt = duration / n
         model_p = p[:3]
         per_group = ac.lift_rotors_per_group
-        if collocation:
-            X = ca.reshape(z[offset:offset + n_states], 6, n + 1) * ca.DM(STATE_SCALE)
-            xdot, power, residual, alpha, lift, _, _ = self.node.map(M)(X, omega, phi, cl, cd, ca.repmat(model_p, 1, M))
-            defects = (X[:, 1:] - X[:, :-1] - dt / 2 * (xdot[:, 1:] + xdot[:, :-1])) / ca.DM(STATE_SCALE)
-            total_power = per_group * (power[0, :] + power[1, :]) + power[2, :]
-            energy = ca.sum2(dt / 2 * (total_power[:-1] + total_power[1:]))
-            node_states = X
-            node_cols = list(range(M))
-            dynamics = [ca.vec(defects)]
-            pitch_rows, band_rows = [], []
-        else:
-            X_k = ca.vertcat(ac.mission.initial_speed_m_s, 0, 0, 0, 0, p[3])
-            cols, power_cols, res_cols, alpha_cols, lift_cols, states = [], [], [], [], [], [X_k]
-            energy = 0
-            for k in range(n):
-                f1, p1, r1, a1, l1, _, _ = self.node(X_k, omega[:, 2 * k], phi[:, 2 * k], cl[:, 2 * k], cd[:, 2 * k], model_p)
-                x_mid = X_k + dt / 2 * f1
-                f2, p2, r2, _, _, _, _ = self.node(x_mid, omega[:, 2 * k + 1], phi[:, 2 * k + 1], cl[:, 2 * k + 1], cd[:, 2 * k + 1], model_p)
-                X_k = X_k + dt * f2
-                energy = energy + dt * (per_group * (p2[0] + p2[1]) + p2[2])
-                power_cols += [p1, p2]
-                res_cols += [r1, r2]
-                alpha_cols.append(a1)
-                lift_cols.append(l1)
-                states.append(X_k)
-            fN, pN, rN, aN, lN, _, _ = self.node(X_k, omega[:, 2 * n], phi[:, 2 * n], cl[:, 2 * n], cd[:, 2 * n], model_p)
-            power_cols.append(pN)
-            res_cols.append(rN)
-            alpha_cols.append(aN)
-            lift_cols.append(lN)
-            power = ca.horzcat(*power_cols)
-            residual = ca.horzcat(*res_cols)
-            alpha, lift = ca.horzcat(*alpha_cols), ca.horzcat(*lift_cols)
-            node_states = ca.horzcat(*states)
-            node_cols = list(range(0, M, 2))
-            dynamics = []
-            pitch_rows = [node_states[2, 1:].T]
-            band_rows = [node_states[5, 1:].T - p[3]]
+        X_k = ca.vertcat(ac.mission.initial_speed_m_s, 0, 0, 0, 0, p[3])
+        power_cols, res_cols, states, alpha_cols, lift_cols = [], [], [X_k], [], []
+        energy = 0
+        for k in range(n):
+            f1, p1, r1, a1, l1, *_ = self.node(X_k, omega[:, 2 * k], phi[:, 2 * k], model_p)
+            alpha_cols.append(a1)
+            lift_cols.append(l1)
+            x_mid = X_k + dt / 2 * f1
+            f2, p2, r2, *_ = self.node(x_mid, omega[:, 2 * k + 1], phi[:, 2 * k + 1], model_p)
+            X_k = X_k + dt * f2
+            energy = energy + dt * (per_group * (p2[0] + p2[1]) + p2[2])
+            power_cols += [p1, p2]
+            res_cols += [r1, r2]
+            states.append(X_k)
+        _, pN, rN, aN, lN, *_ = self.node(X_k, omega[:, 2 * n], phi[:, 2 * n], model_p)
+        power = ca.horzcat(*power_cols, pN)
+        residual = ca.horzcat(*res_cols, rN)
+        node_states = ca.horzcat(*states)
         final = node_states[:, -1]
-        # constraints, each block with its bounds (bounds that depend on the request are set per solve)
-        blocks = [("dynamics", dynamics),
+        blocks = [("dynamics", []),
                   ("spline", [ca.vec(spline_defect)]),
                   ("bem_residual", [ca.vec(residual)]),
                   ("lift_power", [ca.vec(power[0:2, :]) / lim.lift_power_max_w]),
                   ("cruise_power", [power[2, :].T / lim.cruise_power_max_w]),
-                  ("pitch", pitch_rows),
-                  ("altitude_band", band_rows),
+                  ("pitch", [node_states[2, 1:].T]),
+                  ("altitude_band", [node_states[5, 1:].T - p[3]]),
                   ("final_altitude", [final[5] - p[3]]),
                   ("final_speed", [horizontal_speed_m_s(final[0], final[1], final[2], CASADI)]),
-                  ("final_pitch_rate", [final[3]] if not collocation else [])]
-        g_parts, self.g_slices, start = [], {}, 0
+                  ("final_pitch_rate", [final[3]])]
+        g_parts, slices, start = [], {}, 0
         for name, parts in blocks:
-            expr = ca.vertcat(*parts) if parts else sym(0, 1)
-            self.g_slices[name] = slice(start, start + expr.shape[0])
+            expr = ca.vertcat(*parts) if parts else ca.SX(0, 1)
+            slices[name] = slice(start, start + expr.shape[0])
             start += expr.shape[0]
             g_parts.append(expr)
-        g = ca.vertcat(*g_parts)
-        self.ng, self.nz, self.M = g.shape[0], nz, M
-        self.layout = {"N": N, "offset_states": offset, "n_states": n_states, "node_cols": node_cols}
-        self._callback = _IterationCallback(nz, self.ng, 4)
-        opts = {"ipopt": {"print_level": 0, "tol": 1e-8, "constr_viol_tol": 1e-8, "max_iter": 1500,
-                          "mu_strategy": "adaptive", "sb": "yes", },
-                "print_time": False, "expand": False, "iteration_callback": self._callback,
-                "iteration_callback_ignore_errors": False}
-        self.solver = ca.nlpsol("transition", "ipopt", {"x": z, "p": p, "f": energy / ENERGY_SCALE_J, "g": g}, opts)
-        self.outputs = ca.Function("outputs", [z, p],
-                                   [energy, duration, c, node_states, omega, power, alpha, lift,
-                                    ca.mmax(ca.fabs(residual))])
+        self._paper_outputs = ca.Function(
+            "outputs", [z, p], [energy, duration, c, node_states, omega, power, ca.horzcat(*alpha_cols, aN),
+                                ca.horzcat(*lift_cols, lN), ca.mmax(ca.fabs(residual))])
+        return {"x": z, "p": p, "f": energy / ENERGY_SCALE_J, "g": ca.vertcat(*g_parts)}, {}, slices
+
+    def _outputs_function(self):
+        """z, p → energy, T, c, node states, Ω, P, α, L, max |BEM residual| (MX, mapped node)."""
+        z, p = ca.MX.sym("z", self.nz), ca.MX.sym("p", 4)
+        c, duration, X, omega, phi = self._split(z)
+        n, M = self.intervals, self.M
+        if X is None:
+            return self._paper_outputs
+        xdot, power, residual, alpha, lift, _, _ = self.node.map(M)(X, omega, phi, ca.repmat(p[:3], 1, M))
+        total = self.aircraft.lift_rotors_per_group * (power[0, :] + power[1, :]) + power[2, :]
+        energy = ca.sum2(duration / n / 2 * (total[:-1] + total[1:]))
+        return ca.Function("outputs", [z, p], [energy, duration, c, X, omega, power, alpha, lift,
+                                               ca.mmax(ca.fabs(residual))])
 
     # -- bounds ---------------------------------------------------------------------------------
     def _bounds(self, req: PlanRequest):
@@ -391,16 +495,20 @@ class TransitionProblem:
             band = ac.mission.altitude_band_m
             lo[5::6], hi[5::6] = req.altitude_m - band, req.altitude_m + band   # |h − h0| ≤ band
             lo[:6], hi[:6] = x0, x0                    # initial state fixed
+            lo[6 * n + 5], hi[6 * n + 5] = req.altitude_m, req.altitude_m   # h_f = h_0
             lo[6 * n + 3], hi[6 * n + 3] = 0.0, 0.0    # q_f = 0
             lbz[off:off + ns], ubz[off:off + ns] = lo / np.tile(STATE_SCALE, n + 1), hi / np.tile(STATE_SCALE, n + 1)
         lbz[off + ns:off + ns + 3 * self.M] = 0.0                               # Ω ≥ 0
         ubz[off + ns:off + ns + 3 * self.M] = lim.rotor_speed_max_rad_s / SPEED_SCALE_RAD_S
+        # final lift power P = QΩ = 0, imposed as Ω_lift,f = 0: the same set of optima without
+        # the degenerate constraint gradient ∂(QΩ)/∂Ω = Q(Ω=0) ≈ 0 that makes multipliers blow up
+        last = off + ns + 3 * (self.M - 1)
+        ubz[last:last + 2] = 0.0
         lbz[off + ns + 3 * self.M:], ubz[off + ns + 3 * self.M:] = PHI_EPS, 0.5 * np.pi - PHI_EPS
         lbg, ubg = np.zeros(self.ng), np.zeros(self.ng)
         s = self.g_slices
         lp = s["lift_power"]
         ubg[lp] = 1.0
-        ubg[lp.stop - 2:lp.stop] = 0.0                 # final lift power = 0 (both groups)
         ubg[s["cruise_power"]] = 1.0
         lbg[s["pitch"]], ubg[s["pitch"]] = -lim.pitch_max_rad, lim.pitch_max_rad
         lbg[s["final_speed"]], ubg[s["final_speed"]] = req.final_speed_m_s, np.inf

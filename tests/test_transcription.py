@@ -1,0 +1,61 @@
+"""The collocation NLP's assembled derivatives are CasADi's own, and the polar's Taylor data
+reproduce the spline's value, slope and curvature."""
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from evtol_planner.ocp import problem as P
+from evtol_planner.ocp.separable import SeparableNLP
+
+
+def test_separable_derivatives_equal_automatic_differentiation():
+    """A random partially separable NLP with a shared variable (like T): the scattered Jacobian,
+    gradient and Hessian equal CasADi's AD of the same f, g."""
+    rng = np.random.default_rng(3)
+    w, pp, q = ca.SX.sym("w", 3), ca.SX.sym("pp", 1), ca.SX.sym("q", 1)
+    y = ca.vertcat(w[0] * w[1] * w[2], ca.sin(w[0]) * pp * q, w[2] ** 3 * w[1] + ca.exp(w[1] * w[0]))
+    point = ca.Function("toy_point", [w, pp, q], [y])
+    M, nz = 5, 1 + 2 * 5
+    index = np.array([[0] * M, list(range(1, 1 + M)), list(range(1 + M, 1 + 2 * M))])
+    A = sp.random(7, nz, density=0.4, random_state=1)
+    B = sp.random(7, 3 * M, density=0.4, random_state=2)
+    weights = rng.normal(size=3 * M)
+    nlp = SeparableNLP(point, index, nz, 1, A, B, weights, lambda p: p,
+                       point_data=lambda z, p: ca.DM(rng.normal(size=(1, M))))
+    z, p = nlp.nlp["x"], nlp.nlp["p"]
+    lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", 7)
+    lagrangian = lam_f * nlp.nlp["f"] + ca.dot(lam_g, nlp.nlp["g"])
+    reference = ca.Function("ref", [z, p, lam_f, lam_g],
+                            [ca.jacobian(nlp.nlp["g"], z), ca.gradient(nlp.nlp["f"], z),
+                             ca.triu(ca.hessian(lagrangian, z)[0])])
+    z0, p0, lg0 = rng.normal(size=nz), [1.3], rng.normal(size=7)
+    jac_ref, grad_ref, hess_ref = (np.array(v) for v in reference(z0, p0, 0.7, lg0))
+    assert np.allclose(np.array(nlp.jac_g(z0, p0)[1]), jac_ref, rtol=1e-12, atol=1e-12)
+    assert np.allclose(np.array(nlp.grad_f(z0, p0)[1]).ravel(), grad_ref.ravel(), rtol=1e-12, atol=1e-12)
+    assert np.allclose(np.array(nlp.hess_lag(z0, p0, 0.7, lg0)), hess_ref, rtol=1e-12, atol=1e-12)
+    assert np.abs(hess_ref).max() > 0.1     # the check is not vacuous
+
+
+def test_polar_taylor_point_equals_exact_spline_node(default_aircraft):
+    """Node with the polar as Taylor data vs node calling the spline itself: value, Jacobian
+    and Hessian of a random weighting agree at a state in the envelope."""
+    ac = default_aircraft
+    exact, with_data = P.build_node_function(ac), P.build_node_function(ac, polar_data=True)
+    n_phi = exact.size1_in(2)
+    x, om, phi, p = ca.SX.sym("x", 6), ca.SX.sym("om", 3), ca.SX.sym("phi", n_phi), ca.SX.sym("p", 3)
+    q = ca.SX.sym("q", with_data.size1_in(4))
+    v = ca.vertcat(x, om, phi)
+    mu = np.random.default_rng(1).normal(size=6 + 3 + n_phi)
+    y1 = ca.vertcat(*exact(x, om, phi, p)[:3])
+    y2 = ca.vertcat(*with_data(x, om, phi, p, q)[:3])
+    f1 = ca.Function("f1", [v, p], [y1, ca.jacobian(y1, v), ca.hessian(ca.dot(mu, y1), v)[0]])
+    f2 = ca.Function("f2", [v, p, q], [y2, ca.jacobian(y2, v), ca.hessian(ca.dot(mu, y2), v)[0]])
+    phi_mx = ca.MX.sym("phi", n_phi, 1)
+    data = ca.Function("data", [phi_mx], [P.polar_taylor(ac, phi_mx)])
+    rng = np.random.default_rng(0)
+    phi0 = rng.uniform(0.05, 0.9, n_phi)
+    v0 = np.r_[[20.0, 1.0, 0.05, 0.0, 100.0, 100.0], [90.0, 80.0, 120.0], phi0]
+    p0 = [ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m]
+    for a, b in zip(f1(v0, p0), f2(v0, p0, data(phi0))):
+        a, b = np.array(a), np.array(b)
+        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a))
