@@ -75,10 +75,10 @@ def test_service_and_action_between_processes(ros):
 
 
 def test_end_to_end_run_records_everything(tmp_path):
-    """planner + sim + recorder as processes: plan (paper-code aircraft, 20 intervals), fly 3 s,
+    """planner + sim + recorder as processes: plan (default aircraft, 20 intervals), fly 3 s,
     record; the bag reads back with rosbags (independent reader) and the state evolves."""
-    from evtol_planner.config import PAPER_CODE_CONFIG
-    cmd = [str(Path(sys.executable).parent / "evtol-planner"), "run", "--config", str(PAPER_CODE_CONFIG),
+    from evtol_planner.config import DEFAULT_CONFIG
+    cmd = [str(Path(sys.executable).parent / "evtol-planner"), "run", "--config", str(DEFAULT_CONFIG),
            "--intervals", "20", "--fly-seconds", "3", "--record", str(tmp_path), "--name", "e2e"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=400)
     print(proc.stdout[-3000:], proc.stderr[-3000:])

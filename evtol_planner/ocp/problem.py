@@ -276,6 +276,7 @@ class Solution:
     lift_n: np.ndarray
     max_bem_residual: float
     z: np.ndarray                     # the NLP variables, for warm starts
+    attempts: list = None             # IPOPT status of each attempt (adaptive, then monotone)
 
 
 class TransitionProblem:
@@ -326,7 +327,17 @@ class TransitionProblem:
                 "print_time": False, "iteration_callback": self._callback,
                 "iteration_callback_ignore_errors": False, **extra_options}
         self.solver = ca.nlpsol("transition", "ipopt", nlp, opts)
+        # IPOPT's adaptive barrier update is usually fastest here but can wander off to a
+        # spurious infeasibility on this nonconvex problem; the monotone (Fiacco–McCormick)
+        # update is the fallback, built only when first needed.
+        self._nlp, self._fallback_options, self._fallback = nlp, opts, None
         self.outputs = self._outputs_function()
+
+    def _fallback_solver(self):
+        if self._fallback is None:
+            opts = dict(self._fallback_options, ipopt=dict(self._fallback_options["ipopt"], mu_strategy="monotone"))
+            self._fallback = ca.nlpsol("transition_monotone", "ipopt", self._nlp, opts)
+        return self._fallback
 
     def _split(self, z):
         """(c [rad/s], T [s], X [physical, 6×K] or None, Ω [rad/s, 3×M], Φ [nΦ×M]) of z."""
@@ -502,14 +513,14 @@ class TransitionProblem:
         ubz[off + ns:off + ns + 3 * self.M] = lim.rotor_speed_max_rad_s / SPEED_SCALE_RAD_S
         # final lift power P = QΩ = 0, imposed as Ω_lift,f = 0: the same set of optima without
         # the degenerate constraint gradient ∂(QΩ)/∂Ω = Q(Ω=0) ≈ 0 that makes multipliers blow up
-        last = off + ns + 3 * (self.M - 1)
-        ubz[last:last + 2] = 0.0
         lbz[off + ns + 3 * self.M:], ubz[off + ns + 3 * self.M:] = PHI_EPS, 0.5 * np.pi - PHI_EPS
         lbg, ubg = np.zeros(self.ng), np.zeros(self.ng)
         s = self.g_slices
         lp = s["lift_power"]
         ubg[lp] = 1.0
         ubg[s["cruise_power"]] = 1.0
+        last = off + ns + 3 * (self.M - 1)
+        ubz[last:last + 2] = 0.0
         lbg[s["pitch"]], ubg[s["pitch"]] = -lim.pitch_max_rad, lim.pitch_max_rad
         lbg[s["final_speed"]], ubg[s["final_speed"]] = req.final_speed_m_s, np.inf
         band = ac.mission.altitude_band_m
@@ -586,11 +597,22 @@ class TransitionProblem:
                 return bool(should_stop and should_stop())
 
             self._callback.handler = handler
+            attempts = []
             try:
-                result = self.solver(x0=z0, p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+                solver = self.solver
+                result = solver(x0=z0, p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+                attempts.append(solver.stats().get("return_status"))
+                if not solver.stats().get("success") and attempts[-1] != "User_Requested_Stop":
+                    solver = self._fallback_solver()
+                    z_retry = self.initial_guess(req)
+                    result = solver(x0=z_retry, p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+                    attempts.append(solver.stats().get("return_status"))
             finally:
                 self._callback.handler = None
-            stats = self.solver.stats()
+            stats = dict(solver.stats())
+            if len(attempts) > 1:
+                stats["iter_count"] = iteration[0]       # both attempts
+            stats["attempts"] = attempts
             solve_time = time.perf_counter() - t0
         z = np.asarray(result["x"]).ravel()
         return self._package(req, z, stats, solve_time)
@@ -602,6 +624,7 @@ class TransitionProblem:
         return Solution(
             request=req, status=str(stats.get("return_status", "unknown")), success=bool(stats.get("success", False)),
             iterations=int(stats.get("iter_count", 0)), build_time_s=self.build_time_s, solve_time_s=solve_time,
+            attempts=list(stats.get("attempts", [])),
             energy_j=float(energy.item()), duration_s=float(duration.item()), control_points_rad_s=c,
             time_s=self.node_fractions * float(duration.item()), states=node_states.T,
             rotor_speed_rad_s=omega[:, cols].T, power_w=power[:, cols].T, alpha_rad=alpha.ravel()[:len(cols)] if self.transcription == "collocation" else alpha.ravel(),

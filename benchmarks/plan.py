@@ -1,0 +1,111 @@
+"""Optimizer wall time: NLP build and solve in fresh processes, solve alone, warm re-solve.
+
+    .venv/bin/python benchmarks/plan.py [--runs 5] [--config default|paper_code|both]
+        [--transcription collocation|paper|both]
+
+Targets (issue 3, this 2-core machine): default collocation plan, build + solve in a fresh
+process ≤ 3 s median; solve alone ≤ 1 s; warm re-solve ≤ 0.5 s. Compiled point functions are
+cached on disk (evtol_planner/ocp/compiled.py): the first run on a machine compiles them, and
+that one-off cost is reported separately, not in the medians.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+FRESH = r"""
+import json, time, sys
+t0 = time.perf_counter()
+from evtol_planner.config import load_aircraft, {cfg}
+from evtol_planner.ocp.problem import PlanRequest, TransitionProblem, resolve_request
+ac = load_aircraft({cfg})
+t_import = time.perf_counter() - t0
+req = resolve_request(PlanRequest(transcription="{tr}"), ac)
+t1 = time.perf_counter()
+prob = TransitionProblem(ac, req.num_control_points, req.transcription, req.intervals)
+t2 = time.perf_counter()
+sol = prob.solve(req)
+t3 = time.perf_counter()
+print(json.dumps({{"import_s": t_import, "build_s": t2 - t1, "solve_s": t3 - t2, "status": sol.status,
+                  "iterations": sol.iterations, "energy_j": sol.energy_j}}))
+"""
+
+CONFIGS = {"default": "DEFAULT_CONFIG", "paper_code": "PAPER_CODE_CONFIG"}
+
+
+def fresh_process(cfg, transcription):
+    code = FRESH.format(cfg=CONFIGS[cfg], tr=transcription)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def spread(values):
+    return f"median {statistics.median(values):7.3f} s  (min {min(values):.3f}, max {max(values):.3f}, n={len(values)})"
+
+
+def bench(cfg, transcription, runs):
+    from evtol_planner.config import DEFAULT_CONFIG, PAPER_CODE_CONFIG, load_aircraft
+    from evtol_planner.ocp.problem import PlanRequest, TransitionProblem, resolve_request
+
+    print(f"\n== config {cfg}, transcription {transcription}")
+    t = time.perf_counter()
+    first = fresh_process(cfg, transcription)       # also compiles the point functions if needed
+    print(f"first fresh process (may include the one-off compile): build {first['build_s']:.2f} s, "
+          f"solve {first['solve_s']:.2f} s, {first['status']}, {first['iterations']} it")
+    fresh = [fresh_process(cfg, transcription) for _ in range(runs)]
+    total = [r["build_s"] + r["solve_s"] for r in fresh]
+    print(f"fresh process build+solve : {spread(total)}")
+    print(f"  of which build          : {spread([r['build_s'] for r in fresh])}")
+    print(f"  imports (not counted)   : {spread([r['import_s'] for r in fresh])}")
+    print(f"  IPOPT iterations        : {sorted({r['iterations'] for r in fresh})}, "
+          f"E = {fresh[0]['energy_j'] / 1e6:.4f} MJ, {fresh[0]['status']}")
+    ac = load_aircraft(DEFAULT_CONFIG if cfg == "default" else PAPER_CODE_CONFIG)
+    req = resolve_request(PlanRequest(transcription=transcription), ac)
+    prob = TransitionProblem(ac, req.num_control_points, req.transcription, req.intervals)
+    solves, sols = [], []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        sols.append(prob.solve(req))
+        solves.append(time.perf_counter() - t0)
+    print(f"solve alone (NLP built)   : {spread(solves)}")
+    warm_req = resolve_request(PlanRequest(transcription=transcription, final_speed_m_s=46.0), ac)
+    warm, warm_it = [], []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        s = prob.solve(warm_req, initial_z=sols[-1].z)
+        warm.append(time.perf_counter() - t0)
+        warm_it.append(s.iterations)
+    print(f"warm re-solve (V_f 45→46) : {spread(warm)}, {sorted(set(warm_it))} it, {s.status}")
+    return {"config": cfg, "transcription": transcription, "fresh_total_s": total, "solve_s": solves,
+            "warm_s": warm, "first": first, "iterations": [r["iterations"] for r in fresh]}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--config", default="both", choices=["default", "paper_code", "both"])
+    ap.add_argument("--transcription", default="both", choices=["collocation", "paper", "both"])
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    configs = ["default", "paper_code"] if args.config == "both" else [args.config]
+    trs = ["collocation", "paper"] if args.transcription == "both" else [args.transcription]
+    results = [bench(c, t, args.runs) for c in configs for t in trs]
+    base = results[0]
+    print("\nagainst the targets (default collocation): "
+          f"fresh {statistics.median(base['fresh_total_s']):.2f} s / 3 s = {statistics.median(base['fresh_total_s']) / 3:.2f}×, "
+          f"solve {statistics.median(base['solve_s']):.2f} s / 1 s = {statistics.median(base['solve_s']):.2f}×, "
+          f"warm {statistics.median(base['warm_s']):.2f} s / 0.5 s = {statistics.median(base['warm_s']) / 0.5:.2f}×")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
+
+
+if __name__ == "__main__":
+    main()
