@@ -41,7 +41,7 @@ _NODES = {}
 
 
 def _numeric_vs_casadi(ac, state, speeds):
-    from evtol_planner.ocp.problem import build_node_function, rotor_groups
+    from evtol_planner.ocp.problem import build_node_function
     node = _NODES.setdefault(ac.name, build_node_function(ac))
     out = evaluate_model(ac, state, speeds)
     phi = np.concatenate([out.phi_rad[0][0], out.phi_rad[0][1], out.phi_rad[1]])

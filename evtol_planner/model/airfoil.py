@@ -93,6 +93,7 @@ class TablePolar:
         object.__setattr__(self, "_splines", (make_interp_spline(alpha, cl, k=3),
                                               make_interp_spline(alpha, cd, k=3)))
         object.__setattr__(self, "_casadi_functions", None)
+        object.__setattr__(self, "_taylor_functions", None)
 
     @property
     def alpha_range_rad(self):
@@ -112,7 +113,7 @@ class TablePolar:
     def _casadi_taylor(self):
         import casadi as ca
 
-        if getattr(self, "_taylor_functions", None) is None:
+        if self._taylor_functions is None:
             a = ca.MX.sym("alpha")
             outs = []
             for spline in self._splines:
@@ -123,15 +124,11 @@ class TablePolar:
         return self._taylor_functions
 
     def taylor(self, alpha_rad, ops):
-        """(Cl, dCl/dα, d²Cl/dα², Cd, dCd/dα, d²Cd/dα²) at α (CasADi: an MX row vector of α)."""
+        """(Cl, dCl/dα, d²Cl/dα², Cd, dCd/dα, d²Cd/dα²) at α, an MX row vector (CasADi back end
+        only: the optimizer's polar data); zero slope and curvature where α is clamped."""
         lo, hi = self.alpha_range_rad
         inside = (alpha_rad >= lo) * (alpha_rad <= hi)
         a = ops.fmin(ops.fmax(alpha_rad, lo), hi)
-        if ops.name == "numpy":
-            out = []
-            for spline in self._splines:
-                out += [spline(a), spline.derivative(1)(a) * inside, spline.derivative(2)(a) * inside]
-            return tuple(out)
         values = self._casadi_taylor().map(a.shape[1])(a)
         return tuple(v if i % 3 == 0 else v * inside for i, v in enumerate(values))
 

@@ -33,7 +33,8 @@ from ..model.atmosphere import density_kg_m3
 from ..model.backend import CASADI
 from ..model.bem import (PHI_EPS, aerodynamic_speed_rad_s, inflow_residual, integrate_loads, rotor_loads,
                          solve_inflow_angle, station_geometry, station_loads)
-from ..model.dynamics import RotorForces, horizontal_speed_m_s, state_derivative, transition_efficiency
+from ..model.dynamics import (RotorForces, horizontal_speed_m_s, rotor_axial_speeds_m_s, state_derivative,
+                              total_power_w, transition_efficiency)
 from .separable import SeparableNLP
 from .splines import knot_fractions, natural_spline_matrix
 
@@ -124,7 +125,7 @@ POLAR_DATA_ROWS = 7   # per station: α0, Cl, Cl', Cl'', Cd, Cd', Cd''
 
 def build_node_function(aircraft: Aircraft, polar_data=False) -> ca.Function:
     """(state, Ω[3], Φ, p=[mass, R_lift, R_cruise]) → (ẋ, P per rotor[3], normalized BEM
-    residuals, α, L, T per rotor[3], Q per rotor[3]), as an SX function of one evaluation point
+    residuals, α, L, T per rotor[3], Q per rotor[3], total power), as an SX function of one evaluation point
     (eqs 1–6, 14–21 on the CasADi back end; a table polar enters as a never-inlined spline call).
     With ``polar_data`` the polar is instead a 4th input, its Taylor data at every station
     (POLAR_DATA_ROWS × nΦ, see ``polar_taylor``)."""
@@ -135,9 +136,8 @@ def build_node_function(aircraft: Aircraft, polar_data=False) -> ca.Function:
     phi = ca.SX.sym("phi", n_phi)
     p = ca.SX.sym("p", 3)
     data = ca.SX.sym("polar", POLAR_DATA_ROWS * n_phi) if polar_data else None
-    u, w, h = x[0], x[1], x[5]
-    rho = density_kg_m3(h, CASADI)
-    axial = (-w, -w, u)      # lift rotors see −w (up is −z), the cruise rotor sees u
+    rho = density_kg_m3(x[5], CASADI)
+    axial = rotor_axial_speeds_m_s(x[0], x[1])
     radius = (p[1], p[1], p[2])
     thrusts, torques, powers, residuals = [], [], [], []
     for i, (rotor, rows) in enumerate(groups):
@@ -158,9 +158,9 @@ def build_node_function(aircraft: Aircraft, polar_data=False) -> ca.Function:
     xdot, extras = state_derivative(aircraft, [x[i] for i in range(6)], forces, mass_kg=p[0], ops=CASADI)
     return ca.Function("node", [x, omega, phi, p] + ([data] if polar_data else []),
                        [ca.vertcat(*xdot), ca.vertcat(*powers), ca.vertcat(*residuals), extras["alpha_rad"],
-                        extras["lift_n"], ca.vertcat(*thrusts), ca.vertcat(*torques)],
+                        extras["lift_n"], ca.vertcat(*thrusts), ca.vertcat(*torques), total_power_w(aircraft, forces)],
                        ["state", "omega", "phi", "p"] + (["polar"] if polar_data else []),
-                       ["xdot", "power", "residual", "alpha", "lift", "thrust", "torque"])
+                       ["xdot", "power", "residual", "alpha", "lift", "thrust", "torque", "total_power"])
 
 
 def polar_taylor(aircraft: Aircraft, phi):
@@ -195,8 +195,7 @@ def build_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
     phi = w[9:9 + n_phi]
     duration = w[-1] * TIME_SCALE_S
     inv_intervals = p[3]
-    xdot, power, residual, *_ = node(x, omega, phi, p[:3], q)
-    total_power = aircraft.lift_rotors_per_group * (power[0] + power[1]) + power[2]
+    xdot, power, residual, *_, total_power = node(x, omega, phi, p[:3], q)
     y = ca.vertcat(duration * xdot * inv_intervals / 2 / ca.DM(STATE_SCALE),
                    duration * total_power * inv_intervals / ENERGY_SCALE_J,
                    residual,
@@ -437,7 +436,6 @@ class TransitionProblem:
         spline_defect = (omega - ca.mtimes(c, S.T)) / SPEED_SCALE_RAD_S
         dt = duration / n
         model_p = p[:3]
-        per_group = ac.lift_rotors_per_group
         X_k = ca.vertcat(ac.mission.initial_speed_m_s, 0, 0, 0, 0, p[3])
         power_cols, res_cols, states, alpha_cols, lift_cols = [], [], [X_k], [], []
         energy = 0
@@ -446,9 +444,9 @@ class TransitionProblem:
             alpha_cols.append(a1)
             lift_cols.append(l1)
             x_mid = X_k + dt / 2 * f1
-            f2, p2, r2, *_ = self.node(x_mid, omega[:, 2 * k + 1], phi[:, 2 * k + 1], model_p)
+            f2, p2, r2, *_, total2 = self.node(x_mid, omega[:, 2 * k + 1], phi[:, 2 * k + 1], model_p)
             X_k = X_k + dt * f2
-            energy = energy + dt * (per_group * (p2[0] + p2[1]) + p2[2])
+            energy = energy + dt * total2
             power_cols += [p1, p2]
             res_cols += [r1, r2]
             states.append(X_k)
@@ -480,14 +478,13 @@ class TransitionProblem:
 
     def _outputs_function(self):
         """z, p → energy, T, c, node states, Ω, P, α, L, max |BEM residual| (MX, mapped node)."""
+        if self.transcription == "paper":
+            return self._paper_outputs
         z, p = ca.MX.sym("z", self.nz), ca.MX.sym("p", 4)
         c, duration, X, omega, phi = self._split(z)
-        n, M = self.intervals, self.M
-        if X is None:
-            return self._paper_outputs
-        xdot, power, residual, alpha, lift, _, _ = self.node.map(M)(X, omega, phi, ca.repmat(p[:3], 1, M))
-        total = self.aircraft.lift_rotors_per_group * (power[0, :] + power[1, :]) + power[2, :]
-        energy = ca.sum2(duration / n / 2 * (total[:-1] + total[1:]))
+        M = self.M
+        _, power, residual, alpha, lift, _, _, total = self.node.map(M)(X, omega, phi, ca.repmat(p[:3], 1, M))
+        energy = ca.sum2(duration / self.intervals / 2 * (total[:-1] + total[1:]))
         return ca.Function("outputs", [z, p], [energy, duration, c, X, omega, power, alpha, lift,
                                                ca.mmax(ca.fabs(residual))])
 
@@ -513,14 +510,14 @@ class TransitionProblem:
         ubz[off + ns:off + ns + 3 * self.M] = lim.rotor_speed_max_rad_s / SPEED_SCALE_RAD_S
         # final lift power P = QΩ = 0, imposed as Ω_lift,f = 0: the same set of optima without
         # the degenerate constraint gradient ∂(QΩ)/∂Ω = Q(Ω=0) ≈ 0 that makes multipliers blow up
+        last = off + ns + 3 * (self.M - 1)
+        ubz[last:last + 2] = 0.0
         lbz[off + ns + 3 * self.M:], ubz[off + ns + 3 * self.M:] = PHI_EPS, 0.5 * np.pi - PHI_EPS
         lbg, ubg = np.zeros(self.ng), np.zeros(self.ng)
         s = self.g_slices
         lp = s["lift_power"]
         ubg[lp] = 1.0
         ubg[s["cruise_power"]] = 1.0
-        last = off + ns + 3 * (self.M - 1)
-        ubz[last:last + 2] = 0.0
         lbg[s["pitch"]], ubg[s["pitch"]] = -lim.pitch_max_rad, lim.pitch_max_rad
         lbg[s["final_speed"]], ubg[s["final_speed"]] = req.final_speed_m_s, np.inf
         band = ac.mission.altitude_band_m
