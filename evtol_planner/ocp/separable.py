@@ -40,18 +40,13 @@ def _dm_sparse(matrix) -> ca.DM:
 def _scatter(rows, cols, shape):
     """Sparsity of the assembled matrix and the (nnz × len(rows)) 0/1 matrix that sums every
     contribution into its nonzero (duplicates add up)."""
-    n = len(rows)
-    labels = sp.csc_matrix((np.ones(n), (rows, cols)), shape=shape)
-    labels.sum_duplicates()
+    rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+    # column-major keys: their sorted unique values are the nonzeros in CasADi's storage order
+    keys, target = np.unique(cols * shape[0] + rows, return_inverse=True)
+    labels = sp.csc_matrix((np.ones(len(keys)), (keys % shape[0], keys // shape[0])), shape=shape)
     labels.sort_indices()
     pattern = ca.Sparsity(shape[0], shape[1], labels.indptr.tolist(), labels.indices.tolist())
-    # position of (row, col) among the nonzeros in column-major order
-    position = {}
-    for col in range(shape[1]):
-        for k in range(labels.indptr[col], labels.indptr[col + 1]):
-            position[(int(labels.indices[k]), col)] = k
-    target = np.fromiter((position[(int(r), int(c))] for r, c in zip(rows, cols)), dtype=np.int64, count=n)
-    summation = sp.csc_matrix((np.ones(n), (target, np.arange(n))), shape=(labels.nnz, n))
+    summation = sp.csc_matrix((np.ones(len(rows)), (target.ravel(), np.arange(len(rows)))), shape=(len(keys), len(rows)))
     return pattern, _dm_sparse(summation)
 
 
@@ -76,11 +71,9 @@ class SeparableNLP:
         y_sym = point(w_sym, pp_sym, q_sym)
         jac = ca.jacobian(y_sym, w_sym)
         hess = ca.triu(ca.hessian(ca.dot(mu_sym, y_sym), w_sym)[0])
-        jac_nz = ca.vertcat(*[jac.nz[i] for i in range(jac.nnz())]) if jac.nnz() else ca.SX(0, 1)
-        hess_nz = ca.vertcat(*[hess.nz[i] for i in range(hess.nnz())]) if hess.nnz() else ca.SX(0, 1)
-        point_jac = ca.Function("point_jac", [w_sym, pp_sym, q_sym], [jac_nz])
+        point_jac = ca.Function("point_jac", [w_sym, pp_sym, q_sym], [jac.nz[:]])
         point_vjp = ca.Function("point_vjp", [w_sym, pp_sym, q_sym, mu_sym], [ca.jtimes(y_sym, w_sym, mu_sym, True)])
-        point_hess = ca.Function("point_hess", [w_sym, pp_sym, q_sym, mu_sym], [hess_nz])
+        point_hess = ca.Function("point_hess", [w_sym, pp_sym, q_sym, mu_sym], [hess.nz[:]])
         # φ itself stays an SX function (cheap, and CasADi may differentiate it for its own
         # multiplier bookkeeping); its Jacobian and Hessian, the bulk of the work, are compiled.
         point_jac, point_vjp, point_hess = compiled([point_jac, point_vjp, point_hess], f"{point.name()}_{nw}x{ny}")
