@@ -14,6 +14,8 @@ import sys
 import threading
 from pathlib import Path
 
+from ..plan import atomic_write_text
+
 TOPICS = [
     ("/planner/plan", "evtol_msgs/msg/TransitionPlan"),
     ("/planner/rotor_setpoints", "evtol_msgs/msg/RotorSpeedSetpoint"),
@@ -166,9 +168,7 @@ class McapBagWriter:
             topics = "\n".join(TOPIC_ENTRY.format(name=t, type=self.types[t], count=c) for t, c in self.counts.items())
             text = METADATA.format(duration=(self.last_ns or start) - start, start=start, count=sum(self.counts.values()),
                                    topics=topics, file=self.final_path.name)
-            tmp = self.folder / ".metadata.yaml.part"
-            tmp.write_text(text)
-            os.replace(tmp, self.folder / "metadata.yaml")
+            atomic_write_text(self.folder / "metadata.yaml", text)
 
 
 def main(argv=None):
