@@ -126,6 +126,41 @@ def cmd_run(args):
     return run(args)
 
 
+def cmd_info(args):
+    from .telemetry.bag import recording_info
+    info = recording_info(args.recording)
+    print(f"{info.path}\n  duration {info.duration_s:.3f} s, {info.count} messages")
+    width = max(len(t.topic) for t in info.topics) if info.topics else 0
+    for t in info.topics:
+        print(f"  {t.topic:<{width}s}  {t.type_name:<48s} {t.count:8d}")
+    return 0
+
+
+def cmd_rerun(args):
+    from .config import load_aircraft
+    from .telemetry.bag import find_mcap
+    from .telemetry.rerun_export import export_rrd
+    lim = load_aircraft(args.config or None).limits
+    out = args.output or find_mcap(args.recording).with_suffix(".rrd")
+    export_rrd(args.recording, out, spawn=args.spawn, limits=(lim.lift_power_max_w, lim.cruise_power_max_w))
+    print("opened a Rerun viewer" if args.spawn else f"wrote {out}")
+    return 0
+
+
+def cmd_recover(args):
+    from .telemetry.bag import recover
+    info = recover(args.recording)
+    print(f"recovered {info.count} messages ({info.duration_s:.3f} s) → {info.path}")
+    return 0
+
+
+def cmd_replay(args):
+    from .telemetry.replay import replay
+    sent = replay(args.recording, rate=args.rate, topics=args.topics, loop=args.loop, start_offset_s=args.start_offset)
+    print(f"replayed {sent} messages")
+    return 0
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="evtol-planner", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -154,7 +189,20 @@ def build_parser():
     u.add_argument("--config", default="")
     u.add_argument("--intervals", type=int, default=0)
     u.add_argument("--fly-seconds", type=float, default=0.0, help="stop flying after this much plan time (0 = whole plan)")
+    u.add_argument("--spawn", action="store_true", help="open a Rerun viewer instead of writing the .rrd")
     u.set_defaults(func=cmd_run)
+    i = sub.add_parser("info", help="topics, types, counts and duration of a recording")
+    i.add_argument("recording"), i.set_defaults(func=cmd_info)
+    v = sub.add_parser("rerun", help="convert a recording (.mcap or folder) to a Rerun .rrd with its layout")
+    v.add_argument("recording"), v.add_argument("-o", "--output"), v.add_argument("--config", default="")
+    v.add_argument("--spawn", action="store_true"), v.set_defaults(func=cmd_rerun)
+    c = sub.add_parser("recover", help="rebuild an interrupted recording (recorder killed) into a readable bag")
+    c.add_argument("recording"), c.set_defaults(func=cmd_recover)
+    y = sub.add_parser("replay", help="republish a recording on its topics with the original timing")
+    y.add_argument("recording"), y.add_argument("--rate", type=float, default=1.0)
+    y.add_argument("--topics", nargs="+"), y.add_argument("--loop", action="store_true")
+    y.add_argument("--start-offset", type=float, default=0.0, metavar="S")
+    y.set_defaults(func=cmd_replay)
     return ap
 
 
@@ -163,9 +211,10 @@ def main(argv=None):
     from .config import ConfigError
     from .ocp.problem import RequestError
     from .plan import PlanFileError
+    from .telemetry.bag import RecordingError
     try:
         return args.func(args)
-    except (ConfigError, RequestError, PlanFileError, FileNotFoundError) as exc:
+    except (ConfigError, RequestError, PlanFileError, RecordingError, FileNotFoundError) as exc:
         print(f"evtol-planner {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+from .config import DEFAULT_CONFIG
+
 BIN = Path(sys.executable).parent
 
 
@@ -52,10 +54,9 @@ def run(args) -> int:
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
     children = Children()
     record_dir = None
+    config = str(Path(args.config).resolve()) if args.config else str(DEFAULT_CONFIG)
     try:
-        from .config import DEFAULT_CONFIG
         # an empty ROS parameter value does not parse: always pass a path
-        config = str(Path(args.config).resolve()) if args.config else str(DEFAULT_CONFIG)
         common = ["--ros-args", "-p", f"config:={config}", "-p", f"real_time_factor:={float(args.real_time_factor)}"]
         if args.record:
             from .telemetry.recorder import new_recording_dir
@@ -72,6 +73,22 @@ def run(args) -> int:
         children.stop_all()
         if record_dir is not None:
             print(f"[run] recording: {record_dir}")
+            _write_rerun(record_dir, config, args.spawn)
+
+
+def _write_rerun(record_dir, config, spawn):
+    """The Rerun review of the finished recording, beside the MCAP (a failure here is reported,
+    the recording itself is already complete)."""
+    from .config import load_aircraft
+    from .telemetry.bag import RecordingError, find_mcap
+    from .telemetry.rerun_export import export_rrd
+    try:
+        limits = load_aircraft(config).limits
+        out = find_mcap(record_dir).with_suffix(".rrd")
+        export_rrd(record_dir, out, spawn=spawn, limits=(limits.lift_power_max_w, limits.cruise_power_max_w))
+        print("[run] opened a Rerun viewer" if spawn else f"[run] rerun: {out}")
+    except (RecordingError, OSError, RuntimeError) as exc:
+        print(f"[run] warning: no Rerun recording written: {exc}", file=sys.stderr)
 
 
 def _fly(args, children, record_dir) -> int:

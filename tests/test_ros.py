@@ -96,7 +96,13 @@ def test_end_to_end_run_records_everything(tmp_path):
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             if conn.topic == "/sim/state":
                 speeds.append(msg.u_m_s)
-    for topic in ("/planner/plan", "/planner/rotor_setpoints", "/sim/state", "/sim/rotors", "/sim/odom"):
+    for topic in ("/planner/plan", "/planner/rotor_setpoints", "/sim/state", "/sim/rotors", "/sim/odom",
+                  "/planner/plan_transition/_action/feedback"):
         assert counts.get(topic, 0) > 0, topic
+    rrd = list(bags[0].glob("*.rrd"))
+    assert len(rrd) == 1, "the run writes its Rerun recording beside the MCAP"
+    verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(rrd[0])],
+                            capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
     assert counts["/sim/state"] >= 100            # 3 s at 50 Hz
     assert speeds[-1] > speeds[0] + 5.0           # the cruise rotor accelerates the aircraft

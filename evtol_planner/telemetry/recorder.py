@@ -3,7 +3,9 @@ the ros2 profile, ros2msg schemas and zstd chunks, laid out as a rosbag2 folder.
 
 While recording, the file is ``<name>_0.mcap.part`` and there is no metadata.yaml, so an
 interrupted recording never looks complete; a clean stop (SIGINT/SIGTERM) writes the summary
-and index, renames it to ``<name>_0.mcap`` and writes rosbag2's metadata.yaml."""
+and index, renames it to ``<name>_0.mcap`` and writes rosbag2's metadata.yaml. Chunks are
+flushed every FLUSH_PERIOD_S, so after a SIGKILL ``evtol-planner recover`` (bag.recover) gets
+back everything but the last fraction of a second."""
 from __future__ import annotations
 
 import datetime as dt
@@ -12,6 +14,7 @@ import re
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 
 from ..plan import atomic_write_text
@@ -23,7 +26,10 @@ TOPICS = [
     ("/sim/rotors", "evtol_msgs/msg/RotorTelemetry"),
     ("/sim/odom", "nav_msgs/msg/Odometry"),
     ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
+    ("/planner/plan_transition/_action/feedback", "evtol_msgs/action/PlanTransition_FeedbackMessage"),
 ]
+ACTION_PARTS = {"Goal": 0, "Result": 1, "Feedback": 2}
+FLUSH_PERIOD_S = 0.5     # at most this much data is lost when the recorder is SIGKILLed
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
               "int64", "uint64", "string", "wstring"}
 
@@ -35,13 +41,36 @@ def new_recording_dir(root, name) -> Path:
     return path
 
 
-def _msg_file(type_name: str) -> Path:
-    pkg, kind, name = type_name.split("/")
+def _share_file(pkg: str, kind: str, filename: str) -> Path:
     for base in (Path(sys.prefix) / "share", *[Path(p) / "share" for p in os.environ.get("AMENT_PREFIX_PATH", "").split(":") if p]):
-        f = base / pkg / kind / f"{name}.msg"
+        f = base / pkg / kind / filename
         if f.exists():
             return f
-    raise FileNotFoundError(f"no .msg definition for {type_name}")
+    raise FileNotFoundError(f"no definition for {pkg}/{kind}/{filename}")
+
+
+def _is_action_part(pkg: str, name: str) -> bool:
+    try:
+        _share_file(pkg, "msg", f"{name}.msg")
+        return False
+    except FileNotFoundError:
+        return name.rpartition("_")[2] in (*ACTION_PARTS, "FeedbackMessage")
+
+
+def _definition(pkg: str, name: str) -> str:
+    """The .msg text of pkg/name: a message, or a part of an action (X_Goal, X_Result,
+    X_Feedback: the sections of X.action; X_FeedbackMessage: goal id + feedback, as rosidl
+    generates it for the action's feedback topic)."""
+    try:
+        return _share_file(pkg, "msg", f"{name}.msg").read_text()
+    except FileNotFoundError:
+        action, _, part = name.rpartition("_")
+        if part == "FeedbackMessage":
+            return f"unique_identifier_msgs/UUID goal_id\n{action}_Feedback feedback\n"
+        if part not in ACTION_PARTS:
+            raise
+        sections = re.split(r"^---\s*$", _share_file(pkg, "action", f"{action}.action").read_text(), flags=re.M)
+        return sections[ACTION_PARTS[part]].strip("\n") + "\n"
 
 
 def _dependencies(type_name: str, text: str):
@@ -62,13 +91,14 @@ def _dependencies(type_name: str, text: str):
             base = "std_msgs/Header"
         if "/" not in base:
             base = f"{pkg}/{base}"
-        deps.append(base.replace("/msg/", "/"))
+        deps.append(base.replace("/msg/", "/").replace("/action/", "/"))
     return deps
 
 
 def ros2msg_schema(type_name: str) -> str:
     """The type's .msg text followed by every dependency (depth first), as rosbag2 writes it."""
-    main = _msg_file(type_name).read_text()
+    pkg, _, name = type_name.split("/")
+    main = _definition(pkg, name)
     out, seen = [main.rstrip("\n")], set()
     stack = _dependencies(type_name, main)
     while stack:
@@ -77,8 +107,10 @@ def ros2msg_schema(type_name: str) -> str:
             continue
         seen.add(dep)
         pkg, name = dep.split("/")
-        text = _msg_file(f"{pkg}/msg/{name}").read_text()
-        out.append("=" * 80 + f"\nMSG: {pkg}/{name}\n" + text.rstrip("\n"))
+        text = _definition(pkg, name)
+        # rosbag2 names message dependencies pkg/Name, action parts pkg/action/Name
+        header = f"{pkg}/action/{name}" if _is_action_part(pkg, name) else f"{pkg}/{name}"
+        out.append("=" * 80 + f"\nMSG: {header}\n" + text.rstrip("\n"))
         stack.extend(_dependencies(f"{pkg}/msg/{name}", text))
     return "\n".join(out) + "\n"
 
@@ -136,9 +168,9 @@ class McapBagWriter:
         self._sequence = 0
         self.closed = False
 
-    def add_topic(self, topic, type_name):
+    def add_topic(self, topic, type_name, schema_text=None):
         schema_id = self._writer.register_schema(name=type_name, encoding="ros2msg",
-                                                 data=ros2msg_schema(type_name).encode())
+                                                 data=(schema_text or ros2msg_schema(type_name)).encode())
         self.channels[topic] = self._writer.register_channel(topic=topic, message_encoding="cdr", schema_id=schema_id,
                                                              metadata={"offered_qos_profiles": ""})
         self.counts[topic], self.types[topic] = 0, type_name
@@ -153,6 +185,13 @@ class McapBagWriter:
             self.counts[topic] += 1
             self.first_ns = log_time_ns if self.first_ns is None else min(self.first_ns, log_time_ns)
             self.last_ns = log_time_ns if self.last_ns is None else max(self.last_ns, log_time_ns)
+
+    def flush(self):
+        """Ends the chunk in progress and hands it to the OS: after a SIGKILL everything up to
+        the last flush is recoverable (bag.recover)."""
+        with self._lock:
+            if not self.closed:
+                self._writer.flush()
 
     def close(self):
         with self._lock:
@@ -171,9 +210,18 @@ class McapBagWriter:
             atomic_write_text(self.folder / "metadata.yaml", text)
 
 
-def main(argv=None):
+def message_class(type_name: str):
+    """The rclpy message class of a recorded type name (``pkg/msg/T``, or an action's feedback
+    topic type ``pkg/action/X_FeedbackMessage``: rosidl's X.Impl.FeedbackMessage)."""
     import importlib
 
+    pkg, kind, name = type_name.split("/")
+    if kind == "action":
+        return getattr(importlib.import_module(f"{pkg}.action"), name.split("_")[0]).Impl.FeedbackMessage
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def main(argv=None):
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
@@ -189,8 +237,7 @@ def main(argv=None):
     rclpy.init(args=None, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = Node("recorder")
     for topic, type_name in TOPICS:
-        pkg, _, name = type_name.split("/")
-        msg_type = getattr(importlib.import_module(f"{pkg}.msg"), name)
+        msg_type = message_class(type_name)
         bag.add_topic(topic, type_name)
         latched = topic == "/planner/plan"
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
@@ -201,8 +248,12 @@ def main(argv=None):
 
         node.create_subscription(msg_type, topic, callback, qos, raw=True)
     try:
+        next_flush = time.monotonic() + FLUSH_PERIOD_S
         while not stop.is_set() and rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.1)
+            if time.monotonic() >= next_flush:
+                bag.flush()
+                next_flush = time.monotonic() + FLUSH_PERIOD_S
     except ExternalShutdownException:
         pass
     finally:

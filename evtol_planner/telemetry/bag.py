@@ -1,0 +1,147 @@
+"""Reading recordings without ROS: locate the MCAP of a recording folder, summarize it, iterate
+its (decoded) messages, and recover a recording whose recorder was killed.
+
+A recording folder holds ``<name>_0.mcap`` + ``metadata.yaml`` when the recorder stopped
+cleanly. After SIGKILL only ``<name>_0.mcap.part`` is there: no summary or index, and the last
+chunk (≤ 64 kB of compressed messages) may be cut off. ``recover`` stream-reads every complete
+record, writes a proper indexed MCAP and metadata.yaml beside it, and keeps the original as
+``<name>_0.mcap.interrupted`` (nothing is deleted).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+class RecordingError(ValueError):
+    """A path is not a readable recording; the message says why and what to do."""
+
+
+def find_mcap(path) -> Path:
+    """The MCAP file of a recording folder, or the file itself."""
+    path = Path(path)
+    if not path.exists():
+        raise RecordingError(f"{path}: no such file or folder")
+    if path.is_dir():
+        files = sorted(path.glob("*.mcap"))
+        if not files:
+            parts = sorted(path.glob("*.mcap.part"))
+            if parts:
+                raise RecordingError(f"{path}: the recording was interrupted ({parts[0].name}); "
+                                     f"run 'evtol-planner recover {path}' first")
+            raise RecordingError(f"{path}: no .mcap file in this folder")
+        return files[0]
+    with open(path, "rb") as fh:
+        if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise RecordingError(f"{path}: not an MCAP file (bad magic bytes)")
+    if path.name.endswith(".part"):
+        raise RecordingError(f"{path}: an interrupted recording; run 'evtol-planner recover {path.parent}' first")
+    return path
+
+
+@dataclass
+class TopicInfo:
+    topic: str
+    type_name: str
+    count: int
+
+
+@dataclass
+class RecordingInfo:
+    path: Path
+    topics: list
+    start_ns: int
+    end_ns: int
+
+    @property
+    def duration_s(self):
+        return (self.end_ns - self.start_ns) / 1e9
+
+    @property
+    def count(self):
+        return sum(t.count for t in self.topics)
+
+
+def recording_info(path) -> RecordingInfo:
+    from mcap.reader import make_reader
+
+    mcap_path = find_mcap(path)
+    try:
+        with open(mcap_path, "rb") as fh:
+            summary = make_reader(fh).get_summary()
+    except Exception as exc:   # truncated or corrupt: the mcap library raises several types
+        raise RecordingError(f"{mcap_path}: unreadable MCAP ({type(exc).__name__}: {exc})") from exc
+    if summary is None or summary.statistics is None:
+        raise RecordingError(f"{mcap_path}: the MCAP has no summary (truncated?); try 'evtol-planner recover'")
+    stats = summary.statistics
+    topics = [TopicInfo(ch.topic, summary.schemas[ch.schema_id].name, stats.channel_message_counts.get(cid, 0))
+              for cid, ch in sorted(summary.channels.items())]
+    return RecordingInfo(mcap_path, topics, stats.message_start_time, stats.message_end_time)
+
+
+def iter_messages(path, topics=None, decode=True):
+    """(topic, type name, log time ns, message) in log-time order; ``message`` is decoded
+    (mcap_ros2 dynamic types) or the raw CDR bytes."""
+    from mcap.reader import make_reader
+
+    mcap_path = find_mcap(path)
+    try:
+        with open(mcap_path, "rb") as fh:
+            if decode:
+                from mcap_ros2.decoder import DecoderFactory
+
+                reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+                for schema, channel, message, decoded in reader.iter_decoded_messages(topics=topics, log_time_order=True):
+                    yield channel.topic, schema.name, message.log_time, decoded
+            else:
+                reader = make_reader(fh)
+                for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
+                    yield channel.topic, schema.name, message.log_time, message.data
+    except RecordingError:
+        raise
+    except Exception as exc:
+        raise RecordingError(f"{mcap_path}: unreadable MCAP ({type(exc).__name__}: {exc})") from exc
+
+
+def recover(folder) -> RecordingInfo:
+    """Rebuilds ``<name>_0.mcap`` + metadata.yaml from an interrupted ``<name>_0.mcap.part``."""
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    from .recorder import McapBagWriter
+
+    folder = Path(folder)
+    if folder.is_file():
+        folder = folder.parent
+    parts = sorted(folder.glob("*.mcap.part")) if folder.is_dir() else []
+    if not parts:
+        raise RecordingError(f"{folder}: nothing to recover (no .mcap.part file)")
+    part = parts[0]
+    name = part.name[:-len("_0.mcap.part")]
+    schemas, channels, messages = {}, {}, []
+    try:
+        with open(part, "rb") as fh:
+            for record in StreamReader(fh).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append(record)
+    except Exception:
+        pass    # the cut-off tail: everything before it has been read
+    original = part.with_name(part.name.replace(".mcap.part", ".mcap.interrupted"))
+    part.rename(original)
+    bag = McapBagWriter(folder, name)
+    try:
+        for cid, ch in channels.items():
+            schema = schemas[ch.schema_id]
+            bag.add_topic(ch.topic, schema.name, schema_text=schema.data.decode())
+        for m in messages:
+            if m.channel_id in channels:
+                bag.write(channels[m.channel_id].topic, m.data, m.log_time, m.publish_time)
+    finally:
+        bag.close()
+    return recording_info(folder)

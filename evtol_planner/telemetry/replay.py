@@ -1,0 +1,55 @@
+"""Republishes a recording's messages on their topics with their original timing (like
+``ros2 bag play``): the raw CDR bytes as recorded, paced by log time."""
+from __future__ import annotations
+
+import time
+
+from .bag import RecordingError, iter_messages, recording_info
+from .recorder import message_class
+
+
+def replay(path, rate=1.0, topics=None, loop=False, start_offset_s=0.0, on_message=None) -> int:
+    """Publishes until the end (or forever with ``loop``); returns the number of messages sent."""
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    if not rate > 0:
+        raise RecordingError(f"field 'rate' = {rate!r} is outside the allowed range (0, inf)")
+    if start_offset_s < 0:
+        raise RecordingError(f"field 'start_offset' = {start_offset_s!r} is outside the allowed range [0, inf)")
+    info = recording_info(path)
+    wanted = [t for t in info.topics if topics is None or t.topic in topics]
+    missing = set(topics or []) - {t.topic for t in info.topics}
+    if missing:
+        raise RecordingError(f"topics not in the recording: {sorted(missing)}; it has {[t.topic for t in info.topics]}")
+    rclpy.init()
+    node = rclpy.create_node("replay")
+    sent = 0
+    try:
+        publishers = {}
+        for t in wanted:
+            latched = t.topic == "/planner/plan"
+            qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            publishers[t.topic] = node.create_publisher(message_class(t.type_name), t.topic, qos)
+        time.sleep(0.5)     # let subscribers match before the first message
+        first_ns = info.start_ns + int(start_offset_s * 1e9)
+        while True:
+            wall0 = time.monotonic()
+            for topic, _, log_ns, data in iter_messages(path, topics=[t.topic for t in wanted], decode=False):
+                if log_ns < first_ns:
+                    continue
+                delay = (log_ns - first_ns) / 1e9 / rate - (time.monotonic() - wall0)
+                if delay > 0:
+                    time.sleep(delay)
+                publishers[topic].publish(data)    # serialized bytes go out as recorded
+                sent += 1
+                if on_message is not None:
+                    on_message(topic, log_ns)
+            if not loop:
+                break
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return sent

@@ -1,0 +1,156 @@
+"""Recorder: nothing lost at 200 Hz, clean stop and SIGKILL recovery; independent read-back
+(rosbags), Rerun conversion verified by `rerun rrd verify`; replay reproduces the sequence and
+its timing; bad paths give clear errors."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from evtol_planner.telemetry.bag import RecordingError, find_mcap, iter_messages, recording_info, recover
+from evtol_planner.telemetry.recorder import TOPICS, ros2msg_schema
+
+BIN = Path(sys.executable).parent
+
+
+def test_every_recorded_type_has_a_full_schema():
+    for _, type_name in TOPICS:
+        text = ros2msg_schema(type_name)
+        assert text.strip()
+        for line in text.splitlines():
+            if line.startswith("MSG: "):   # pkg/Name (messages) or pkg/action/Name, as rosbag2 writes them
+                assert line.count("/") == 1 or "/action/" in line
+
+
+@pytest.fixture()
+def node():
+    import rclpy
+    rclpy.init()
+    n = rclpy.create_node("recording_test")
+    yield n
+    n.destroy_node()
+    rclpy.shutdown()
+
+
+def _start_recorder(folder):
+    proc = subprocess.Popen([sys.executable, "-m", "evtol_planner.telemetry.recorder", str(folder)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return proc
+
+
+def _publish_states(node, count, rate_hz):
+    """Publishes AircraftState with time_s = index at rate_hz (reliable, depth 1000) once the
+    recorder has subscribed. The publisher stays alive (on the node) so that reliable delivery
+    of the last messages completes."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from evtol_msgs.msg import AircraftState
+    pub = node.create_publisher(AircraftState, "/sim/state", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    end = time.monotonic() + 30
+    while pub.get_subscription_count() < 1 and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    assert pub.get_subscription_count() >= 1, "recorder did not subscribe"
+    time.sleep(0.5)
+    stamps, t0 = [], time.monotonic()
+    for i in range(count):
+        target = t0 + i / rate_hz
+        while time.monotonic() < target:
+            time.sleep(max(0.0, target - time.monotonic()) * 0.9)
+        msg = AircraftState(time_s=float(i), h_m=100.0 + i)
+        pub.publish(msg)
+        stamps.append(time.monotonic())
+    return pub
+
+
+def test_nothing_lost_at_200_hz_and_clean_stop(node, tmp_path):
+    folder = tmp_path / "rec"
+    proc = _start_recorder(folder)
+    sent = 1000
+    _publish_states(node, sent, 200.0)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    info = recording_info(folder)
+    counts = {t.topic: t.count for t in info.topics}
+    assert counts["/sim/state"] == sent
+    assert (folder / "metadata.yaml").exists() and not list(folder.glob("*.part"))
+    # independent reader: rosbags deserializes every message, the sequence is intact
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    seen = []
+    with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == "/sim/state":
+                seen.append(msg.time_s)
+    assert seen == [float(i) for i in range(sent)]
+    # `rerun mcap check` and the .rrd conversion
+    check = subprocess.run([str(BIN / "rerun"), "mcap", "check", str(find_mcap(folder))], capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout + check.stderr
+    rrd = tmp_path / "rec.rrd"
+    conv = subprocess.run([str(BIN / "evtol-planner"), "rerun", str(folder), "-o", str(rrd)], capture_output=True, text=True)
+    assert conv.returncode == 0, conv.stderr
+    verify = subprocess.run([str(BIN / "rerun"), "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
+def test_sigkill_mid_run_is_recoverable(node, tmp_path):
+    folder = tmp_path / "killed"
+    proc = _start_recorder(folder)
+    sent = 600
+    _publish_states(node, sent, 200.0)
+    time.sleep(1.5)                        # > FLUSH_PERIOD_S: everything sent is flushed
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=30)
+    with pytest.raises(RecordingError, match="interrupted"):
+        recording_info(folder)
+    info = recover(folder)
+    counts = {t.topic: t.count for t in info.topics}
+    assert counts["/sim/state"] == sent
+    states = [m.time_s for topic, _, _, m in iter_messages(folder, topics=["/sim/state"])]
+    assert states == [float(i) for i in range(sent)]
+    assert (folder / "metadata.yaml").exists() and list(folder.glob("*.interrupted"))
+
+
+def test_replay_reproduces_sequence_and_timing(node, tmp_path):
+    import rclpy
+    from evtol_msgs.msg import AircraftState
+    folder = tmp_path / "source"
+    proc = _start_recorder(folder)
+    _publish_states(node, 200, 100.0)       # 2 s of messages, 10 ms apart
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=30)
+    received = []
+    node.create_subscription(AircraftState, "/sim/state", lambda m: received.append((m.time_s, time.monotonic())), 1000)
+    player = subprocess.Popen([str(BIN / "evtol-planner"), "replay", str(folder), "--rate", "2", "--topics", "/sim/state"],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    end = time.monotonic() + 30
+    while player.poll() is None and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.01)
+    for _ in range(50):
+        rclpy.spin_once(node, timeout_sec=0.01)
+    out = player.communicate(timeout=10)[0]
+    assert player.returncode == 0, out
+    assert [r[0] for r in received] == [float(i) for i in range(200)]
+    # at rate 2 the 1.99 s of recorded spacing takes ~1.0 s; each gap within 20 ms of 5 ms
+    t = np.array([r[1] for r in received])
+    assert abs((t[-1] - t[0]) - 1.99 / 2) < 0.15
+    assert np.percentile(np.abs(np.diff(t) - 0.005), 95) < 0.02
+
+
+@pytest.mark.parametrize("kind", ["missing", "not_mcap", "truncated"])
+def test_bad_recordings_give_clear_errors(tmp_path, kind):
+    path = tmp_path / "bad.mcap"
+    if kind == "not_mcap":
+        path.write_text("hello, not an mcap\n")
+    elif kind == "truncated":
+        path.write_bytes(b"\x89MCAP0\r\n" + os.urandom(200))
+    cli = subprocess.run([str(BIN / "evtol-planner"), "info", str(path)], capture_output=True, text=True)
+    assert cli.returncode == 2
+    assert "error" in cli.stderr and str(path) in cli.stderr and "Traceback" not in cli.stderr
