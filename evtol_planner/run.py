@@ -61,7 +61,7 @@ def run(args) -> int:
         if args.record:
             from .telemetry.recorder import new_recording_dir
             record_dir = new_recording_dir(args.record, args.name)
-            children.start("recorder", [str(BIN / "python"), "-m", "evtol_planner.telemetry.recorder", str(record_dir)], env)
+            children.start("recorder", [str(BIN / "evtol-recorder"), str(record_dir), args.name], env)
         children.start("planner", [str(BIN / "evtol-planner-node"), *common,
                                    "-p", f"default_intervals:={int(args.intervals)}"], env)
         children.start("sim", [str(BIN / "evtol-sim-node"), *common,

@@ -37,7 +37,7 @@ def node():
 
 
 def _start_recorder(folder):
-    proc = subprocess.Popen([sys.executable, "-m", "evtol_planner.telemetry.recorder", str(folder)],
+    proc = subprocess.Popen([str(BIN / "evtol-recorder"), str(folder)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     return proc
 

@@ -227,10 +227,10 @@ def main(argv=None):
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    argv = sys.argv[1:] if argv is None else argv
+    argv = sys.argv[1:] if argv is None else argv      # evtol-recorder [FOLDER [NAME]]
     folder = Path(argv[0]) if argv else new_recording_dir("recordings", "recording")
     folder.mkdir(parents=True, exist_ok=True)
-    bag = McapBagWriter(folder)
+    bag = McapBagWriter(folder, argv[1] if len(argv) > 1 else None)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
