@@ -156,7 +156,8 @@ def cmd_recover(args):
 
 def cmd_replay(args):
     from .telemetry.replay import replay
-    sent = replay(args.recording, rate=args.rate, topics=args.topics, loop=args.loop, start_offset_s=args.start_offset)
+    sent = replay(args.recording, rate=args.rate, topics=args.topics, loop=args.loop, start_offset_s=args.start_offset,
+                  wait_for_subscribers_s=args.wait_for_subscribers)
     print(f"replayed {sent} messages")
     return 0
 
@@ -202,6 +203,8 @@ def build_parser():
     y.add_argument("recording"), y.add_argument("--rate", type=float, default=1.0)
     y.add_argument("--topics", nargs="+"), y.add_argument("--loop", action="store_true")
     y.add_argument("--start-offset", type=float, default=0.0, metavar="S")
+    y.add_argument("--wait-for-subscribers", type=float, default=3.0, metavar="S",
+                   help="start once a subscriber matched, waiting at most S seconds (0: start at once)")
     y.set_defaults(func=cmd_replay)
     return ap
 

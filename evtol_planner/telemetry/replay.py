@@ -8,8 +8,11 @@ from .bag import RecordingError, iter_messages, recording_info
 from .recorder import message_class
 
 
-def replay(path, rate=1.0, topics=None, loop=False, start_offset_s=0.0, on_message=None) -> int:
-    """Publishes until the end (or forever with ``loop``); returns the number of messages sent."""
+def replay(path, rate=1.0, topics=None, loop=False, start_offset_s=0.0, on_message=None,
+           wait_for_subscribers_s=3.0) -> int:
+    """Publishes until the end (or forever with ``loop``); returns the number of messages sent.
+    Starts once some subscriber has matched (at most ``wait_for_subscribers_s``): DDS discovery
+    takes a moment, and messages sent before it would be lost for a volatile subscriber."""
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -32,7 +35,10 @@ def replay(path, rate=1.0, topics=None, loop=False, start_offset_s=0.0, on_messa
             qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             publishers[t.topic] = node.create_publisher(message_class(t.type_name), t.topic, qos)
-        time.sleep(0.5)     # let subscribers match before the first message
+        end = time.monotonic() + wait_for_subscribers_s
+        while time.monotonic() < end and not any(p.get_subscription_count() for p in publishers.values()):
+            time.sleep(0.05)
+        time.sleep(0.2)     # the other subscribers of the same participant match alongside
         first_ns = info.start_ns + int(start_offset_s * 1e9)
         while True:
             wall0 = time.monotonic()
