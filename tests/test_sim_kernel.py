@@ -1,0 +1,56 @@
+"""The compiled simulator step (Newton on the BEM angles) integrates the same model as the
+bracketed numeric step; unconverged steps fall back."""
+import numpy as np
+
+from evtol_planner.model.aircraft import hover_trim
+from sim_node.simulator import Simulator
+
+
+def test_compiled_step_matches_numeric_step(default_aircraft):
+    ac = default_aircraft
+    omega, _, _ = hover_trim(ac)
+    runs = {}
+    for compiled in (True, False):
+        sim = Simulator(ac, step_s=1 / 200, compiled=compiled)
+        for k in range(80):
+            # a transition-like ramp: lift rotors slowing, cruise rotor spinning up
+            sim.set_rotor_speeds([omega * (1 - k / 400), omega * (1 - k / 380), 60.0 + k])
+            sim.step()
+        runs[compiled] = (sim.sim.state.copy(), sim.sim.energy_j, sim.fallback_steps, sim.last_outputs)
+    (x_c, e_c, fallbacks, out_c), (x_n, e_n, _, out_n) = runs[True], runs[False]
+    print("state rel diff", np.abs(x_c - x_n) / (np.abs(x_n) + 1e-3), "fallbacks", fallbacks)
+    assert np.all(np.abs(x_c - x_n) <= 1e-9 * (np.abs(x_n) + 1e-3))   # measured ≤ 4e-11
+    assert abs(e_c - e_n) <= 1e-9 * e_n
+    assert fallbacks <= 5                       # Newton from the previous stage converges
+    assert np.allclose(out_c.rotor_power_w, out_n.rotor_power_w, rtol=1e-6)
+    assert x_n[0] > 0.5                          # the check is not vacuous: the aircraft moved
+
+
+def test_unconverged_newton_falls_back(default_aircraft):
+    """A setpoint jump far from the warm-start angles: the step is redone numerically."""
+    ac = default_aircraft
+    sim = Simulator(ac, step_s=1 / 200)
+    sim.set_rotor_speeds([100.0, 100.0, 0.0])
+    sim.step()
+    sim.step()
+    before = sim.fallback_steps
+    sim.set_rotor_speeds([5.0, 300.0, 350.0])
+    sim.step()
+    assert sim.fallback_steps == before + 1
+    assert np.all(np.isfinite(sim.sim.state))
+
+
+def test_setpoints_apply_at_their_plan_time():
+    from sim_node.simulator import SetpointSchedule
+    s = SetpointSchedule()
+    s.push(0.0, "a", sim_time_s=5.0)          # stream starts: plan 0 ↔ sim 5
+    s.push(0.02, "b", sim_time_s=5.001)       # arrives early (sim not there yet)
+    s.push(0.04, "c", sim_time_s=5.05)        # arrives late
+    assert s.due(5.0) == "a"
+    assert s.due(5.01) is None                # nothing new due: hold
+    assert s.due(5.05) == "c"                 # b and c both due: the newest wins
+    s.push(0.0, "d", sim_time_s=9.0)          # plan time went back: a new stream re-anchors
+    s.push(0.5, "e", sim_time_s=9.1)
+    assert s.due(9.2) == "d" and s.due(9.5) == "e"
+    s.push(-1.0, "now", sim_time_s=12.0)      # unscheduled: due on arrival
+    assert s.due(12.0) == "now"
