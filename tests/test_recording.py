@@ -126,6 +126,7 @@ def test_replay_reproduces_sequence_and_timing(node, tmp_path):
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     proc.communicate(timeout=30)
+    assert {t.topic: t.count for t in recording_info(folder).topics}["/sim/state"] == 200
     received = []
     node.create_subscription(AircraftState, "/sim/state", lambda m: received.append((m.time_s, time.monotonic())), 1000)
     player = subprocess.Popen([str(BIN / "evtol-planner"), "replay", str(folder), "--rate", "2", "--topics", "/sim/state"],

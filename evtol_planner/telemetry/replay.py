@@ -54,6 +54,10 @@ def replay(path, rate=1.0, topics=None, loop=False, start_offset_s=0.0, on_messa
                     on_message(topic, log_ns)
             if not loop:
                 break
+        # reliable delivery of the tail: do not tear the node down under the last messages
+        from rclpy.duration import Duration
+        for pub in publishers.values():
+            pub.wait_for_all_acked(Duration(seconds=2.0))
     finally:
         node.destroy_node()
         if rclpy.ok():
