@@ -185,7 +185,7 @@ def build_parser():
     u = sub.add_parser("run", help="start planner + simulator (+ recorder), plan, fly, summarize")
     u.add_argument("--record", metavar="DIR"), u.add_argument("--name", default="run")
     u.add_argument("--real-time-factor", type=float, default=1.0)
-    u.add_argument("--physics-rate-hz", type=float, default=50.0)
+    u.add_argument("--physics-rate-hz", type=float, default=200.0)
     u.add_argument("--final-speed-m-s", type=float, default=0.0)
     u.add_argument("--config", default="")
     u.add_argument("--intervals", type=int, default=0)

@@ -159,7 +159,7 @@ class PlannerNode(Node):
         speeds = schedule(min(t, duration))
         msg = RotorSpeedSetpoint()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = f"plan_t={t:.4f}"
+        msg.plan_time_s = float(t)
         msg.lift_front_rad_s, msg.lift_rear_rad_s, msg.cruise_rad_s = (float(v) for v in speeds)
         self.setpoint_pub.publish(msg)
         if t >= duration:

@@ -14,7 +14,7 @@ from std_srvs.srv import Trigger
 
 from evtol_msgs.msg import AircraftState, RotorSpeedSetpoint, RotorTelemetry
 from evtol_planner.config import load_aircraft
-from sim_node.simulator import SetpointError, Simulator
+from sim_node.simulator import SetpointError, SetpointSchedule, Simulator, validate_setpoint
 
 
 def _range(lo, hi, text):
@@ -44,6 +44,7 @@ class SimNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 50)
         self.create_subscription(RotorSpeedSetpoint, "/planner/rotor_setpoints", self.on_setpoint, 100)
         self.create_service(Trigger, "/sim/reset", self.on_reset)
+        self.schedule = SetpointSchedule()
         self.last_setpoint_wall = None
         self.timed_out = False
         self.rejected = 0
@@ -59,12 +60,18 @@ class SimNode(Node):
     # -- callbacks ---------------------------------------------------------------------------
     def on_setpoint(self, msg: RotorSpeedSetpoint):
         try:
-            self.sim.set_rotor_speeds([msg.lift_front_rad_s, msg.lift_rear_rad_s, msg.cruise_rad_s])
+            speeds = validate_setpoint([msg.lift_front_rad_s, msg.lift_rear_rad_s, msg.cruise_rad_s],
+                                       self.aircraft.limits.rotor_speed_max_rad_s)
+            if not math.isfinite(msg.plan_time_s):
+                raise SetpointError(f"field 'plan_time_s' = {msg.plan_time_s} is not finite")
         except SetpointError as exc:
             self.rejected += 1
             self.diagnose(DiagnosticStatus.ERROR, f"setpoint rejected: {exc}", {"rejected": self.rejected})
             return
         self.accepted += 1
+        self.schedule.push(msg.plan_time_s, speeds, self.sim.sim.time_s)
+        if self.last_setpoint_wall is None:
+            self.sim.set_rotor_speeds(self.schedule.due(self.sim.sim.time_s))   # the stream's first
         self.last_setpoint_wall = time.monotonic()
         if self.timed_out:
             self.timed_out = False
@@ -72,6 +79,7 @@ class SimNode(Node):
 
     def on_reset(self, request, response):
         self.sim.reset()
+        self.schedule.clear()
         self.wall_start, self.sim_start = time.monotonic(), 0.0
         self.last_setpoint_wall, self.timed_out = None, False
         response.success, response.message = True, "reset to the initial near-hover state"
@@ -92,6 +100,9 @@ class SimNode(Node):
         budget_end = now + 0.05      # never block the executor for long
         while self.sim.sim.time_s + 1e-12 < target:
             t0 = time.perf_counter()
+            speeds = self.schedule.due(self.sim.sim.time_s)
+            if speeds is not None:
+                self.sim.set_rotor_speeds(speeds)
             out = self.sim.step()
             cost = time.perf_counter() - t0
             self.step_cost_s = 0.95 * self.step_cost_s + 0.05 * cost if self.steps else cost

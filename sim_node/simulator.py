@@ -25,6 +25,41 @@ def validate_setpoint(speeds_rad_s, max_rad_s: float):
     return np.array(speeds_rad_s, dtype=float)
 
 
+class SetpointSchedule:
+    """Setpoints applied at their plan time, not at their arrival: the first setpoint of a
+    stream (or one whose plan time goes backwards: a new stream) anchors plan time 0 to the
+    current sim time; each later one is applied once sim time reaches anchor + plan time. A
+    wall-clock delay or jitter in delivery therefore does not shift the controls in sim time
+    (10 ms of shift moves the final altitude of the nominal transition by ~3 m open loop)."""
+
+    def __init__(self, maxlen=100_000):
+        from collections import deque
+
+        self._queue = deque(maxlen=maxlen)
+        self._anchor_s = None
+        self._last_plan_time_s = None
+
+    def push(self, plan_time_s: float, speeds, sim_time_s: float):
+        if plan_time_s < 0:                      # unscheduled: due now
+            self._queue.append((sim_time_s, speeds))
+            return
+        if self._anchor_s is None or plan_time_s < self._last_plan_time_s:
+            self._anchor_s = sim_time_s - plan_time_s
+        self._last_plan_time_s = plan_time_s
+        self._queue.append((self._anchor_s + plan_time_s, speeds))
+
+    def due(self, sim_time_s: float):
+        """The newest setpoint due at ``sim_time_s`` (None if none is)."""
+        speeds = None
+        while self._queue and self._queue[0][0] <= sim_time_s + 1e-9:
+            speeds = self._queue.popleft()[1]
+        return speeds
+
+    def clear(self):
+        self._queue.clear()
+        self._anchor_s = self._last_plan_time_s = None
+
+
 @dataclass
 class SimState:
     time_s: float
@@ -33,12 +68,22 @@ class SimState:
 
 
 class Simulator:
-    def __init__(self, aircraft: Aircraft, step_s: float = 1 / 200, altitude_m=None):
+    """RK4 over the numeric model. With ``compiled`` (the default) a step runs as compiled C
+    (sim_node/kernel.py: Newton on the BEM angles from the previous stage's); a step whose BEM
+    residual is not converged is redone with the bracketed numeric solve (counted in
+    ``fallback_steps``)."""
+
+    def __init__(self, aircraft: Aircraft, step_s: float = 1 / 200, altitude_m=None, compiled: bool = True):
         if not 0 < step_s <= 0.1:
             raise ValueError(f"field 'step_s' = {step_s} is outside the allowed range (0, 0.1]")
         self.aircraft = aircraft
         self.step_s = step_s
         self.altitude_m = altitude_m
+        self._kernel = None
+        if compiled:
+            from .kernel import build_step_function
+            self._kernel = build_step_function(aircraft)
+        self.fallback_steps = 0
         self.reset()
 
     def reset(self):
@@ -58,6 +103,24 @@ class Simulator:
 
     def step(self) -> ModelOutputs:
         """One RK4 step of length step_s."""
+        if self._kernel is not None and self._phi is not None:
+            from .kernel import RESIDUAL_TOL, phi_vector
+            y = np.append(self.sim.state, self.sim.energy_j)
+            y_next, phi, worst, ydot, power, thrust, torque, alpha, lift = (
+                np.asarray(v).ravel() for v in self._kernel(y, self.speeds, phi_vector(self._phi), self.step_s))
+            if worst[0] < RESIDUAL_TOL and np.all(np.isfinite(y_next)):
+                n_l = self.aircraft.lift_rotor.num_evaluated
+                self._phi = (phi[:2 * n_l].reshape(2, n_l), phi[2 * n_l:])
+                self.sim = SimState(self.sim.time_s + self.step_s, y_next[:6], float(y_next[6]))
+                self.last_outputs = ModelOutputs(
+                    derivative=ydot[:6], power_w=float(ydot[6]),
+                    rotor_power_w=power, rotor_thrust_n=thrust, rotor_torque_nm=torque,
+                    alpha_rad=float(alpha[0]), lift_n=float(lift[0]), phi_rad=self._phi)
+                return self.last_outputs
+            self.fallback_steps += 1
+        return self._numeric_step()
+
+    def _numeric_step(self) -> ModelOutputs:
         h = self.step_s
         y = np.append(self.sim.state, self.sim.energy_j)
         k1, out = self._rhs(y)

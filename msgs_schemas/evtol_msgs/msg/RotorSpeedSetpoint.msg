@@ -3,3 +3,4 @@ std_msgs/Header header
 float64 lift_front_rad_s
 float64 lift_rear_rad_s
 float64 cruise_rad_s
+float64 plan_time_s      # time within the streamed plan (the sim applies it at that time after the stream's first setpoint); < 0: apply on arrival
