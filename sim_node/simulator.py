@@ -9,6 +9,8 @@ import numpy as np
 
 from evtol_planner.model.aircraft import Aircraft, ModelOutputs, evaluate_model
 
+from .kernel import RESIDUAL_TOL, build_step_function, phi_vector
+
 
 class SetpointError(ValueError):
     pass
@@ -81,7 +83,6 @@ class Simulator:
         self.altitude_m = altitude_m
         self._kernel = None
         if compiled:
-            from .kernel import build_step_function
             self._kernel = build_step_function(aircraft)
         self.fallback_steps = 0
         self.reset()
@@ -104,7 +105,6 @@ class Simulator:
     def step(self) -> ModelOutputs:
         """One RK4 step of length step_s."""
         if self._kernel is not None and self._phi is not None:
-            from .kernel import RESIDUAL_TOL, phi_vector
             y = np.append(self.sim.state, self.sim.energy_j)
             y_next, phi, worst, ydot, power, thrust, torque, alpha, lift = (
                 np.asarray(v).ravel() for v in self._kernel(y, self.speeds, phi_vector(self._phi), self.step_s))
