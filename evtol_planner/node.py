@@ -150,6 +150,9 @@ class PlannerNode(Node):
     def start_execution(self, plan):
         self.execution = (schedule_from_plan(plan), time.monotonic(), float(plan["duration_s"]))
         self.get_logger().info(f"executing plan ({plan['duration_s']:.2f} s)")
+        # plan time 0 goes out now: the sim anchors the plan's start on the stream's first
+        # setpoint, so it must not be the timer's first tick up to one period later
+        self.stream_setpoint()
 
     def stream_setpoint(self):
         if self.execution is None:

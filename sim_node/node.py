@@ -30,11 +30,14 @@ class SimNode(Node):
         self.declare_parameter("real_time_factor", 1.0, _range(0.01, 1000.0, "sim seconds per wall second"))
         self.declare_parameter("setpoint_timeout_s", 0.5, _range(0.01, 60.0, "report when setpoints stop"))
         self.declare_parameter("altitude_m", 0.0, _range(0.0, 5000.0, "initial altitude (0 = config)"))
+        self.declare_parameter("setpoint_buffer_s", 0.05, _range(0.0, 5.0, "start this long after the first setpoint "
+                                                                "so later ones are queued before they are due"))
         gp = lambda n: self.get_parameter(n).value
         self.aircraft = load_aircraft(gp("config") or None)
         self.rate_hz = float(gp("physics_rate_hz"))
         self.rtf = float(gp("real_time_factor"))
         self.timeout_s = float(gp("setpoint_timeout_s"))
+        self.buffer_s = float(gp("setpoint_buffer_s"))
         self.sim = Simulator(self.aircraft, 1.0 / self.rate_hz, gp("altitude_m") or None)
         publish_rate = float(gp("publish_rate_hz")) or self.rate_hz
         self.publish_every = max(1, round(self.rate_hz / publish_rate))
@@ -72,6 +75,9 @@ class SimNode(Node):
         self.schedule.push(msg.plan_time_s, speeds, self.sim.sim.time_s)
         if self.last_setpoint_wall is None:
             self.sim.set_rotor_speeds(self.schedule.due(self.sim.sim.time_s))   # the stream's first
+            # a jitter buffer: sim time runs this far behind the stream, so each setpoint has
+            # arrived before it is due (delivery jitter would otherwise delay it by that much)
+            self.sim_start, self.wall_start = self.sim.sim.time_s, time.monotonic() + self.buffer_s
         self.last_setpoint_wall = time.monotonic()
         if self.timed_out:
             self.timed_out = False

@@ -32,7 +32,8 @@ class SetpointSchedule:
     stream (or one whose plan time goes backwards: a new stream) anchors plan time 0 to the
     current sim time; each later one is applied once sim time reaches anchor + plan time. A
     wall-clock delay or jitter in delivery therefore does not shift the controls in sim time
-    (10 ms of shift moves the final altitude of the nominal transition by ~3 m open loop)."""
+    (10 ms of shift moves the final altitude of the nominal transition by ~3 m open loop).
+    Between two scheduled setpoints the speeds are interpolated linearly."""
 
     def __init__(self, maxlen=100_000):
         from collections import deque
@@ -40,6 +41,7 @@ class SetpointSchedule:
         self._queue = deque(maxlen=maxlen)
         self._anchor_s = None
         self._last_plan_time_s = None
+        self._current = None          # (sim time, speeds) of the last setpoint that fell due
 
     def push(self, plan_time_s: float, speeds, sim_time_s: float):
         if plan_time_s < 0:                      # unscheduled: due now
@@ -51,15 +53,23 @@ class SetpointSchedule:
         self._queue.append((self._anchor_s + plan_time_s, speeds))
 
     def due(self, sim_time_s: float):
-        """The newest setpoint due at ``sim_time_s`` (None if none is)."""
-        speeds = None
+        """The speeds to fly at ``sim_time_s``: linear between the last due setpoint and the next
+        queued one (the stream samples smooth splines; holding each sample would act like half
+        a sample period of delay), the last one when none is queued, None before the first."""
         while self._queue and self._queue[0][0] <= sim_time_s + 1e-9:
-            speeds = self._queue.popleft()[1]
-        return speeds
+            self._current = self._queue.popleft()
+        if self._current is None:
+            return None
+        t0, v0 = self._current
+        if not self._queue:
+            return v0
+        t1, v1 = self._queue[0]
+        w = 0.0 if t1 <= t0 else min(max((sim_time_s - t0) / (t1 - t0), 0.0), 1.0)
+        return np.asarray(v0) + w * (np.asarray(v1) - np.asarray(v0))
 
     def clear(self):
         self._queue.clear()
-        self._anchor_s = self._last_plan_time_s = None
+        self._anchor_s = self._last_plan_time_s = self._current = None
 
 
 @dataclass

@@ -84,6 +84,13 @@ def test_end_to_end_run_records_everything(tmp_path):
     print(proc.stdout[-3000:], proc.stderr[-3000:])
     assert proc.returncode == 0
     assert "horizontal speed: planned" in proc.stdout
+    import re
+    deviation = float(re.search(r"worst deviation ([0-9.]+) m", proc.stdout).group(1))
+    planned, flown = (float(v) for v in re.search(r"planned ([0-9.]+) m/s, flown ([0-9.]+) m/s", proc.stdout).groups())
+    print("altitude deviation", deviation, "m; speed planned", planned, "flown", flown)
+    # open loop over the first 3 s (measured 0.23 m and +1.8 %; 20-interval plan)
+    assert deviation < 0.5
+    assert abs(flown / planned - 1) < 0.05
     bags = list(tmp_path.glob("*_e2e"))
     assert len(bags) == 1 and (bags[0] / "metadata.yaml").exists()
     assert not list(bags[0].glob("*.part"))

@@ -43,14 +43,15 @@ def test_unconverged_newton_falls_back(default_aircraft):
 def test_setpoints_apply_at_their_plan_time():
     from sim_node.simulator import SetpointSchedule
     s = SetpointSchedule()
-    s.push(0.0, "a", sim_time_s=5.0)          # stream starts: plan 0 ↔ sim 5
-    s.push(0.02, "b", sim_time_s=5.001)       # arrives early (sim not there yet)
-    s.push(0.04, "c", sim_time_s=5.05)        # arrives late
-    assert s.due(5.0) == "a"
-    assert s.due(5.01) is None                # nothing new due: hold
-    assert s.due(5.05) == "c"                 # b and c both due: the newest wins
-    s.push(0.0, "d", sim_time_s=9.0)          # plan time went back: a new stream re-anchors
-    s.push(0.5, "e", sim_time_s=9.1)
-    assert s.due(9.2) == "d" and s.due(9.5) == "e"
-    s.push(-1.0, "now", sim_time_s=12.0)      # unscheduled: due on arrival
-    assert s.due(12.0) == "now"
+    assert s.due(0.0) is None                 # nothing yet
+    s.push(0.0, [10.0], sim_time_s=5.0)       # stream starts: plan 0 ↔ sim 5
+    assert s.due(5.0) == [10.0]               # nothing queued after it: held
+    s.push(0.02, [20.0], sim_time_s=5.001)    # arrives early (sim not there yet)
+    assert np.allclose(s.due(5.01), [15.0])   # halfway between the 5.00 and 5.02 samples
+    s.push(0.04, [40.0], sim_time_s=5.05)     # arrives late
+    assert np.allclose(s.due(5.05), [40.0])   # both due: the newest, then held
+    s.push(0.0, [1.0], sim_time_s=9.0)        # plan time went back: a new stream re-anchors
+    s.push(0.5, [2.0], sim_time_s=9.1)
+    assert np.allclose(s.due(9.25), [1.5]) and np.allclose(s.due(9.6), [2.0])
+    s.push(-1.0, [7.0], sim_time_s=12.0)      # unscheduled: due on arrival
+    assert np.allclose(s.due(12.0), [7.0])
