@@ -111,6 +111,9 @@ def _fly(args, children, record_dir) -> int:
             if time.monotonic() > deadline:
                 print("[run] error: planner action server did not appear within 60 s", file=sys.stderr)
                 return 4
+        if record_dir is not None and not _wait_for_recorder(node, children, timeout_s=60.0):
+            print("[run] error: the recorder did not subscribe to its topics within 60 s", file=sys.stderr)
+            return 4
         goal = PlanTransition.Goal(final_speed_m_s=float(args.final_speed_m_s), execute=True)
         last = [0.0]
 
@@ -152,6 +155,24 @@ def _fly(args, children, record_dir) -> int:
     finally:
         node.destroy_node()
         rclpy.shutdown()
+
+
+def _wait_for_recorder(node, children, timeout_s) -> bool:
+    """Waits until the graph shows the recorder subscribed to every recorded topic, so that
+    nothing published from the goal on (solver feedback included) is missed."""
+    from .telemetry.recorder import RECORDER_NODE_NAME, TOPICS
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        missing = [topic for topic, _ in TOPICS
+                   if not any(info.node_name == RECORDER_NODE_NAME
+                              for info in node.get_subscriptions_info_by_topic(topic))]
+        if not missing:
+            time.sleep(0.3)      # let the publishers' side of discovery catch up as well
+            return True
+        _check_children(children)
+        time.sleep(0.1)
+    return False
 
 
 def _check_children(children):

@@ -46,7 +46,7 @@ def main():
     end = time.monotonic() + float(sys.argv[1] if len(sys.argv) > 1 else 60)
     while rclpy.ok() and time.monotonic() < end:
         ex.spin_once(timeout_sec=0.1)
-    rclpy.shutdown()
+    rclpy.try_shutdown()
 
 
 if __name__ == "__main__":

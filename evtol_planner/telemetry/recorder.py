@@ -30,6 +30,7 @@ TOPICS = [
 ]
 ACTION_PARTS = {"Goal": 0, "Result": 1, "Feedback": 2}
 FLUSH_PERIOD_S = 0.5     # at most this much data is lost when the recorder is SIGKILLed
+RECORDER_NODE_NAME = "recorder"
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
               "int64", "uint64", "string", "wstring"}
 
@@ -235,7 +236,7 @@ def main(argv=None):
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     rclpy.init(args=None, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    node = Node("recorder")
+    node = Node(RECORDER_NODE_NAME)
     for topic, type_name in TOPICS:
         msg_type = message_class(type_name)
         bag.add_topic(topic, type_name)
