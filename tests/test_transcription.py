@@ -1,6 +1,7 @@
 """The collocation NLP's assembled derivatives are CasADi's own, and the polar's Taylor data
 reproduce the spline's value, slope and curvature."""
 import casadi as ca
+import pytest
 import numpy as np
 import scipy.sparse as sp
 
@@ -59,3 +60,32 @@ def test_polar_taylor_point_equals_exact_spline_node(default_aircraft):
     for a, b in zip(f1(v0, p0), f2(v0, p0, data(phi0))):
         a, b = np.array(a), np.array(b)
         assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a))
+
+
+def test_hermite_simpson_defects_vanish_on_cubics_and_trapezoid_on_lines():
+    """The defect coefficients are exact for the polynomial degree each scheme claims: cubic
+    trajectories (HS) and quadratic ones (trapezoid: ẋ linear), and not one degree higher."""
+    h = 0.7
+
+    def residuals(transcription, coeffs):
+        x = np.polynomial.Polynomial(coeffs)
+        stride, defects = P.collocation_defects(transcription)
+        t = np.linspace(0.3, 0.3 + h, stride + 1)
+        X, y = x(t), h * x.deriv()(t) / 2
+        return [sum(c * X[o] for o, c in st) + sum(c * y[o] for o, c in yt) for st, yt in defects]
+
+    assert np.allclose(residuals("collocation", [0.4, -1.2, 2.5, 3.1]), 0.0, atol=1e-13)
+    assert np.abs(residuals("collocation", [0, 0, 0, 0, 1.0])).max() > 1e-4
+    assert np.allclose(residuals("trapezoidal", [0.4, -1.2, 0.9]), 0.0, atol=1e-13)
+    assert np.abs(residuals("trapezoidal", [0, 0, 0, 1.0])).max() > 1e-3
+
+
+def test_quadrature_weights_integrate_their_degree_exactly():
+    n = 6
+    for transcription, tau, degree in (("trapezoidal", np.linspace(0, 1, n + 1), 1),
+                                       ("collocation", np.linspace(0, 1, 2 * n + 1), 3)):
+        w = P.quadrature_weights(transcription, n) / n
+        assert len(w) == len(tau)
+        for d in range(degree + 1):
+            assert np.dot(w, tau**d) == pytest.approx(1 / (d + 1), rel=1e-12)
+        assert abs(np.dot(w, tau ** (degree + 1)) - 1 / (degree + 2)) > 1e-7

@@ -2,6 +2,8 @@
 the full model (BEM of all three rotors + eqs 1–6) used by the simulator and re-simulation."""
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -103,17 +105,20 @@ def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None
 
 
 def hover_trim(aircraft: Aircraft, altitude_m=None):
-    """Lift-rotor speed at which the 8 lift rotors carry the weight at zero speed (bisection on
-    thrust, monotone in Ω). Returns (omega_rad_s, thrust_n, power_w) of one rotor."""
+    """Lift-rotor speed at which the 8 lift rotors carry the weight at zero speed. Returns
+    (omega_rad_s, thrust_n, power_w) of one rotor.
+
+    In still air the BEM inflow angles do not depend on Ω (eq 14 scales with V_θ = Ωr when
+    V_x = 0), so thrust ∝ Ω² exactly above the speed floor: Ω = Ω_ref·√(T_needed/T_ref), then
+    one correction step for rounding."""
     h = aircraft.mission.altitude_m if altitude_m is None else altitude_m
     rho = float(density_kg_m3(h))
     needed = aircraft.mass_kg * aircraft.gravity_m_s2 / (2 * aircraft.lift_rotors_per_group)
-    lo, hi = 0.0, aircraft.limits.rotor_speed_max_rad_s
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        if float(rotor_loads(aircraft.lift_rotor, mid, 0.0, rho).thrust_n) < needed:
-            lo = mid
-        else:
-            hi = mid
-    loads = rotor_loads(aircraft.lift_rotor, hi, 0.0, rho)
-    return hi, float(loads.thrust_n), float(loads.power_w)
+    omega = 100.0
+    for _ in range(3):
+        thrust = float(rotor_loads(aircraft.lift_rotor, omega, 0.0, rho).thrust_n)
+        if not thrust > 0:
+            raise ValueError(f"lift rotor of '{aircraft.name}' gives no thrust in hover at {omega:.1f} rad/s")
+        omega = omega * math.sqrt(needed / thrust)
+    loads = rotor_loads(aircraft.lift_rotor, omega, 0.0, rho)
+    return omega, float(loads.thrust_n), float(loads.power_w)

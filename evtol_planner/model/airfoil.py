@@ -132,6 +132,17 @@ class TablePolar:
         values = self._casadi_taylor().map(a.shape[1])(a)
         return tuple(v if i % 3 == 0 else v * inside for i, v in enumerate(values))
 
+    def taylor_numeric(self, alpha_rad):
+        """``taylor`` on numpy arrays (scipy's splines): the same six values, any shape."""
+        lo, hi = self.alpha_range_rad
+        alpha = np.asarray(alpha_rad, dtype=float)
+        inside = (alpha >= lo) & (alpha <= hi)
+        a = np.clip(alpha, lo, hi)
+        out = []
+        for spline in self._splines:
+            out += [spline(a), spline(a, 1) * inside, spline(a, 2) * inside]
+        return tuple(out)
+
     def coefficients(self, alpha_rad, ops):
         """(Cl, Cd) at α, clamped to the table's α range (a full −180°..180° table never clamps)."""
         lo, hi = self.alpha_range_rad

@@ -175,16 +175,55 @@ class RotorLoads:
     phi_rad: np.ndarray
 
 
-def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,
-                       tolerance_rad=1e-11, max_iterations=80, guess=None, guess_halfwidth_rad=0.02):
-    """Root of R(φ) per station by a bracketed Illinois regula-falsi search, vectorized.
+SCAN_POINTS = 96   # grid that locates the first sign change of R on (0, π/2): 0.016 rad cells
 
-    Bracket (0, π/2) (propeller/hover state). Where R has no sign change there (e.g. a
+
+def _scan_grid():
+    return np.linspace(PHI_EPS, 0.5 * np.pi - PHI_EPS, SCAN_POINTS)
+
+
+def propeller_root_cells(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry, largest=False):
+    """Where R(φ) changes sign on the scan grid of (0, π/2), per station.
+
+    → (first_lo, first_hi, found, next_lo): the scan cell of the first (smallest-φ) root,
+    whether there is one, and the lower end of the cell of the next root (π/2 where there is
+    none). At low advance ratio with a stalling polar, R can have three roots on the inboard
+    stations (hysteresis); the canonical solution, as in CCBlade's first-bracket search, is
+    the smallest. [PHI_EPS, next_lo] contains exactly that one root. ``largest`` returns the
+    cell of the largest root instead (the attached-flow branch) as first_lo/first_hi."""
+    omega = np.asarray(omega_rad_s, dtype=float)[..., None]
+    vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
+    shape = np.broadcast_shapes(omega.shape, vx.shape, np.shape(geom.r))
+    grid = _scan_grid()
+    values = inflow_residual(grid.reshape((-1,) + (1,) * len(shape)), omega, vx, rotor, geom)
+    values = np.broadcast_to(values, (len(grid),) + shape)
+    change = np.sign(values[:-1]) * np.sign(values[1:]) <= 0
+    found = change.any(axis=0)
+    first = np.argmax(change, axis=0)
+    if largest:
+        first = len(grid) - 2 - np.argmax(change[::-1], axis=0)
+    later = change & (np.arange(len(grid) - 1).reshape((-1,) + (1,) * len(shape)) > first)
+    has_next = later.any(axis=0)
+    nxt = np.argmax(later, axis=0)
+    next_lo = np.where(has_next, grid[nxt], grid[-1])
+    return grid[first], grid[first + 1], found, next_lo
+
+
+def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,
+                       tolerance_rad=1e-11, max_iterations=80, guess=None, guess_halfwidth_rad=0.02,
+                       largest_root=False):
+    """The canonical root of R(φ) per station by a bracketed Illinois regula-falsi search,
+    vectorized.
+
+    The root is the smallest φ in (0, π/2) (propeller/hover state; the first sign change on
+    a 96-point scan, see ``propeller_root_cells``), so the solution is a function of the
+    operating point alone, never of the history. Where R has no sign change there (e.g. a
     windmilling rotor) the bracket (−π/2, 0) is used. The bracket always shrinks around a sign
     change, so the search cannot diverge. With ``guess`` (e.g. the previous time step's φ), the
-    search starts from the bracket guess ± ``guess_halfwidth_rad`` wherever R changes sign on it
-    (a few iterations), and from the full bracket elsewhere.
-    ``omega_rad_s`` and ``axial_speed_m_s`` broadcast against the leading axes."""
+    search starts from guess ± ``guess_halfwidth_rad`` where that lies in the canonical cell's
+    neighbourhood below the next root and R changes sign on it (a few iterations).
+    ``largest_root`` picks the largest root instead (used only for the optimizer's initial
+    guess). ``omega_rad_s`` and ``axial_speed_m_s`` broadcast against the leading axes."""
     omega = np.asarray(omega_rad_s, dtype=float)[..., None]
     vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
     shape = np.broadcast_shapes(omega.shape, vx.shape, np.shape(geom.r))
@@ -192,10 +231,20 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
     def residual(phi):
         return inflow_residual(phi, omega, vx, rotor, geom)
 
-    lo = np.full(shape, PHI_EPS)
-    hi = np.full(shape, 0.5 * np.pi - PHI_EPS)
+    if largest_root == "any":       # no scan: the first root Illinois meets on (0, π/2)
+        first_lo, first_hi = np.full(shape, PHI_EPS), np.full(shape, 0.5 * np.pi - PHI_EPS)
+        f0, f1 = residual(first_lo), residual(first_hi)
+        found = np.sign(f0) * np.sign(f1) <= 0
+        next_lo = first_hi
+    else:
+        first_lo, first_hi, found, next_lo = propeller_root_cells(omega_rad_s, axial_speed_m_s, rotor, geom,
+                                                                  largest=largest_root)
+    if largest_root:
+        guess = None
+    lo = np.where(found, first_lo, PHI_EPS)
+    hi = np.where(found, first_hi, 0.5 * np.pi - PHI_EPS)
     f_lo, f_hi = residual(lo), residual(hi)
-    no_root = np.sign(f_lo) * np.sign(f_hi) > 0
+    no_root = ~found
     if np.any(no_root):
         alt_lo = np.where(no_root, -0.5 * np.pi + PHI_EPS, lo)
         alt_hi = np.where(no_root, -PHI_EPS, hi)
@@ -204,10 +253,13 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
         lo, hi = np.where(use_alt, alt_lo, lo), np.where(use_alt, alt_hi, hi)
         f_lo, f_hi = np.where(use_alt, alt_flo, f_lo), np.where(use_alt, alt_fhi, f_hi)
     if guess is not None and np.shape(guess) == shape:
-        g_lo = np.clip(guess - guess_halfwidth_rad, lo, hi)
-        g_hi = np.clip(guess + guess_halfwidth_rad, lo, hi)
+        # only below the next root's cell, so the guess cannot select another branch
+        upper = np.where(found, next_lo, hi)
+        lower = np.where(found, PHI_EPS, lo)
+        g_lo = np.clip(guess - guess_halfwidth_rad, lower, upper)
+        g_hi = np.clip(guess + guess_halfwidth_rad, lower, upper)
         fg_lo, fg_hi = residual(g_lo), residual(g_hi)
-        tight = np.sign(fg_lo) * np.sign(fg_hi) <= 0
+        tight = (np.sign(fg_lo) * np.sign(fg_hi) <= 0) & (g_hi > g_lo)
         lo, hi = np.where(tight, g_lo, lo), np.where(tight, g_hi, hi)
         f_lo, f_hi = np.where(tight, fg_lo, f_lo), np.where(tight, fg_hi, f_hi)
     full_lo, full_hi, full_flo = lo, hi, f_lo

@@ -31,15 +31,19 @@ from ..model.airfoil import TaylorPolar
 from ..model.aircraft import Aircraft, evaluate_model, hover_trim
 from ..model.atmosphere import density_kg_m3
 from ..model.backend import CASADI
-from ..model.bem import (PHI_EPS, aerodynamic_speed_rad_s, inflow_residual, integrate_loads, rotor_loads,
+from ..model.bem import (PHI_EPS, propeller_root_cells, aerodynamic_speed_rad_s, inflow_residual, integrate_loads, rotor_loads,
                          solve_inflow_angle, station_geometry, station_loads)
 from ..model.dynamics import (RotorForces, horizontal_speed_m_s, rotor_axial_speeds_m_s, state_derivative,
                               total_power_w, transition_efficiency)
 from .separable import SeparableNLP
 from .splines import knot_fractions, natural_spline_matrix
 
-TRANSCRIPTIONS = ("collocation", "paper")
-DEFAULT_INTERVALS = {"collocation": 60, "paper": 30}
+# collocation: Hermite–Simpson (separated form, 4th order); trapezoidal: 2nd order, kept for
+# comparison; paper: the paper's explicit-midpoint march
+TRANSCRIPTIONS = ("collocation", "trapezoidal", "paper")
+DEFAULT_INTERVALS = {"collocation": 60, "trapezoidal": 60, "paper": 30}
+COLLOCATION_SCHEMES = ("collocation", "trapezoidal")
+MAX_BRANCH_PASSES = 6      # re-solves that move the BEM inflow angles onto the canonical root
 STATE_SCALE = np.array([50.0, 5.0, 0.1, 0.1, 500.0, 100.0])
 SPEED_SCALE_RAD_S = 100.0
 TIME_SCALE_S = 10.0
@@ -179,6 +183,71 @@ def polar_taylor(aircraft: Aircraft, phi):
     return ca.vertcat(*[ca.vertcat(*r) for r in rows_out])
 
 
+def polar_taylor_numeric(aircraft: Aircraft, phi: np.ndarray) -> np.ndarray:
+    """``polar_taylor`` on numbers: (POLAR_DATA_ROWS·nΦ × M) from Φ (nΦ × M)."""
+    rows_out = [[] for _ in range(POLAR_DATA_ROWS)]
+    for rotor, rows in rotor_groups(aircraft):
+        twist = rotor.normalized_stations()[2]
+        alpha = np.asarray(twist)[:, None] - phi[rows, :]
+        rows_out[0].append(alpha)
+        for j, v in enumerate(rotor.airfoil.taylor_numeric(alpha)):
+            rows_out[j + 1].append(v)
+    return np.vstack([np.vstack(r) for r in rows_out])
+
+
+class PolarTaylorData(ca.Callback):
+    """Φ-dependent point data of the collocation NLP as a CasADi callback: scipy's splines
+    on all stations and points at once, memoized on z (IPOPT evaluates f, g, ∇f, ∂g/∂z and
+    ∇²L at the same iterate, and the data are not differentiated)."""
+
+    def __init__(self, aircraft: Aircraft, problem: "TransitionProblem"):
+        ca.Callback.__init__(self)
+        self.aircraft, self.problem = aircraft, problem
+        self.rows = POLAR_DATA_ROWS * problem.n_phi
+        self._key, self._value = None, None
+        self.construct("polar_taylor_data", {"enable_fd": False})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.problem.nz, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(self.rows, self.problem.M)
+
+    # the data are held constant when differentiating (see separable.py): zero derivatives,
+    # which CasADi's multiplier bookkeeping asks for
+    def has_forward(self, nfwd):
+        return True
+
+    def get_forward(self, nfwd, name, inames, onames, opts):
+        z, out = ca.MX.sym("z", self.problem.nz), ca.MX.sym("out", self.rows, self.problem.M)
+        seed = ca.MX.sym("seed", self.problem.nz, nfwd)
+        return ca.Function(name, [z, out, seed], [ca.MX.zeros(self.rows, self.problem.M * nfwd)],
+                           inames, onames, opts)
+
+    def has_reverse(self, nadj):
+        return True
+
+    def get_reverse(self, nadj, name, inames, onames, opts):
+        z, out = ca.MX.sym("z", self.problem.nz), ca.MX.sym("out", self.rows, self.problem.M)
+        seed = ca.MX.sym("seed", self.rows, self.problem.M * nadj)
+        return ca.Function(name, [z, out, seed], [ca.MX.zeros(self.problem.nz, nadj)], inames, onames, opts)
+
+    def eval(self, arg):
+        z = np.asarray(arg[0]).ravel()
+        key = z.tobytes()
+        if key != self._key:
+            lay = self.problem.layout
+            phi = z[lay["offset_phi"]:].reshape(self.problem.M, self.problem.n_phi).T
+            self._key, self._value = key, polar_taylor_numeric(self.aircraft, phi)
+        return [self._value]
+
+
 def build_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
     """The collocation NLP's point function φ(w, p, q), w = [X/σ_x (6), Ω/σ_Ω (3), Φ, T/σ_T],
     p = [mass, R_lift, R_cruise, 1/n], q = polar Taylor data: y = [T·ẋ/(2n)/σ_x (6),
@@ -276,6 +345,7 @@ class Solution:
     max_bem_residual: float
     z: np.ndarray                     # the NLP variables, for warm starts
     attempts: list = None             # IPOPT status of each attempt (adaptive, then monotone)
+    off_branch_stations: int = 0      # (point, station) pairs whose Φ is not the canonical BEM root
 
 
 class TransitionProblem:
@@ -298,16 +368,19 @@ class TransitionProblem:
     # -- layout of the decision vector z = [c (3N), T, X (6K, collocation only), Ω (3M), Φ (nΦ·M)]
     def _build(self):
         n, N = self.intervals, self.num_control_points
-        collocation = self.transcription == "collocation"
+        collocation = self.transcription in COLLOCATION_SCHEMES
         node_fracs = np.linspace(0.0, 1.0, n + 1)
-        # model evaluation points: the nodes (collocation) or both midpoint stages + end (paper)
-        if collocation:
+        # model evaluation points: the nodes (trapezoidal) or nodes and interval midpoints
+        # (Hermite–Simpson; the paper's march evaluates its two midpoint stages there too)
+        if self.transcription == "trapezoidal":
             eval_fracs = node_fracs
         else:
-            eval_fracs = np.sort(np.concatenate([node_fracs, (node_fracs[:-1] + node_fracs[1:]) / 2]))
+            eval_fracs = np.linspace(0.0, 1.0, 2 * n + 1)
         self.node_fractions, self.eval_fractions = node_fracs, eval_fracs
+        # where the transcription has states: every evaluation point (collocation) or the nodes
+        self.state_fractions = eval_fracs if collocation else node_fracs
         M = len(eval_fracs)
-        n_states = 6 * (n + 1) if collocation else 0
+        n_states = 6 * M if collocation else 0
         # Ω at every evaluation point is its own variable tied to the splines by linear
         # constraints Ω = S c: the nonlinear model then depends only on per-point variables and
         # T, so the Hessian of the Lagrangian is block-diagonal plus one row for T.
@@ -345,14 +418,16 @@ class TransitionProblem:
         duration = z[3 * N] * TIME_SCALE_S
         X = None
         if lay["n_states"]:
-            X = ca.reshape(z[lay["offset_states"]:lay["offset_omega"]], 6, self.intervals + 1) * ca.DM(STATE_SCALE)
+            X = ca.reshape(z[lay["offset_states"]:lay["offset_omega"]], 6, M) * ca.DM(STATE_SCALE)
         omega = ca.reshape(z[lay["offset_omega"]:lay["offset_phi"]], 3, M) * SPEED_SCALE_RAD_S
         phi = ca.reshape(z[lay["offset_phi"]:], self.n_phi, M)
         return c, duration, X, omega, phi
 
     def _collocation_nlp(self):
-        """Trapezoidal collocation as a separable NLP: the same constraints the paper states,
-        with exact derivatives assembled from one point function (separable.py)."""
+        """Hermite–Simpson (or trapezoidal) collocation as a separable NLP: the same constraints
+        the paper states, with exact derivatives assembled from one point function
+        (separable.py). Both schemes' defects are linear in the states and in the point
+        outputs y = (T/2n)·ẋ/σ_x, so only the coefficient lists differ."""
         ac, n, N, M = self.aircraft, self.intervals, self.num_control_points, self.M
         lay, n_phi = self.layout, self.n_phi
         point = build_point_function(ac, build_node_function(ac, polar_data=True))
@@ -377,17 +452,21 @@ class TransitionProblem:
         def y_col(k_, r):
             return k_ * ny + r
 
-        # dynamics: (X_{k+1} − X_k)/σ_x − T/(2n)(ẋ_k + ẋ_{k+1})/σ_x = 0
-        r0 = block("dynamics", 6 * n)
+        # dynamics defects, h = T/n, y = h·ẋ/(2σ_x) at each point:
+        #   trapezoidal     X_{k+1} − X_k − h/2 (ẋ_k + ẋ_{k+1}) = 0
+        #   Hermite–Simpson X_{k+1} − X_k − h/6 (ẋ_k + 4ẋ_m + ẋ_{k+1}) = 0            (Simpson)
+        #                   X_m − (X_k + X_{k+1})/2 − h/8 (ẋ_k − ẋ_{k+1}) = 0          (Hermite)
+        stride, defects = collocation_defects(self.transcription)
+        r0 = block("dynamics", 6 * n * len(defects))
         for kk in range(n):
-            for i in range(6):
-                r = r0 + 6 * kk + i
-                rows_a += [r, r]
-                cols_a += [lay["offset_states"] + 6 * (kk + 1) + i, lay["offset_states"] + 6 * kk + i]
-                vals_a += [1.0, -1.0]
-                rows_b += [r, r]
-                cols_b += [y_col(kk, Y_F + i), y_col(kk + 1, Y_F + i)]
-                vals_b += [-1.0, -1.0]
+            for d, (state_terms, y_terms) in enumerate(defects):
+                for i in range(6):
+                    r = r0 + 6 * (len(defects) * kk + d) + i
+                    for offset, coef in state_terms:
+                        rows_a.append(r), cols_a.append(lay["offset_states"] + 6 * (stride * kk + offset) + i)
+                        vals_a.append(coef)
+                    for offset, coef in y_terms:
+                        rows_b.append(r), cols_b.append(y_col(stride * kk + offset, Y_F + i)), vals_b.append(coef)
         # spline: Ω_k − S c = 0 (scaled alike)
         r0 = block("spline", 3 * M)
         for kk in range(M):
@@ -416,14 +495,30 @@ class TransitionProblem:
         ng = row
         A = sp.csc_matrix((vals_a, (rows_a, cols_a)), shape=(ng, self.nz))
         B = sp.csc_matrix((vals_b, (rows_b, cols_b)), shape=(ng, ny * M))
-        # objective E = Σ_k (T/n) w_k P_k, trapezoid weights (eq 24)
+        # objective E = Σ_k (T/n) w_k P_k (eq 24), with the scheme's own quadrature weights
         weights = np.zeros(ny * M)
-        weights[Y_E::ny] = 1.0
-        weights[Y_E] = weights[(M - 1) * ny + Y_E] = 0.5
+        weights[Y_E::ny] = quadrature_weights(self.transcription, n)
         self.separable = SeparableNLP(point, index, self.nz, 4, A, B, weights,
                                       point_parameters=lambda p: ca.vertcat(p[:3], 1.0 / n),
-                                      point_data=lambda z, p: polar_taylor(ac, self._split(z)[4]))
+                                      point_data=self._point_data(),
+                                      numeric_point_parameters=lambda p: np.append(p[:3], 1.0 / n),
+                                      numeric_point_data=self._numeric_point_data())
         return self.separable.nlp, self.separable.options(), slices
+
+    def _point_data(self):
+        """(z, p) → polar Taylor data: numeric callback for table polars (several times faster
+        than CasADi's bspline on MX), the symbolic form otherwise."""
+        ac = self.aircraft
+        if all(hasattr(r.airfoil, "taylor_numeric") for r, _ in rotor_groups(ac)):
+            self._polar_callback = PolarTaylorData(ac, self)
+            return lambda z, p: self._polar_callback(z)
+        return lambda z, p: polar_taylor(ac, self._split(z)[4])
+
+    def _numeric_point_data(self):
+        ac, lay = self.aircraft, self.layout
+        if not all(hasattr(r.airfoil, "taylor_numeric") for r, _ in rotor_groups(ac)):
+            return None
+        return lambda z, p: polar_taylor_numeric(ac, z[lay["offset_phi"]:].reshape(self.M, self.n_phi).T)
 
     def _paper_nlp(self):
         """The paper's explicit-midpoint march (states follow from the controls, as in Ozone),
@@ -438,12 +533,14 @@ class TransitionProblem:
         model_p = p[:3]
         X_k = ca.vertcat(ac.mission.initial_speed_m_s, 0, 0, 0, 0, p[3])
         power_cols, res_cols, states, alpha_cols, lift_cols = [], [], [X_k], [], []
+        eval_states = []
         energy = 0
         for k in range(n):
             f1, p1, r1, a1, l1, *_ = self.node(X_k, omega[:, 2 * k], phi[:, 2 * k], model_p)
             alpha_cols.append(a1)
             lift_cols.append(l1)
             x_mid = X_k + dt / 2 * f1
+            eval_states += [X_k, x_mid]
             f2, p2, r2, *_, total2 = self.node(x_mid, omega[:, 2 * k + 1], phi[:, 2 * k + 1], model_p)
             X_k = X_k + dt * f2
             energy = energy + dt * total2
@@ -471,6 +568,7 @@ class TransitionProblem:
             slices[name] = slice(start, start + expr.shape[0])
             start += expr.shape[0]
             g_parts.append(expr)
+        self._paper_eval_states = ca.Function("eval_states", [z, p], [ca.horzcat(*eval_states, X_k)])
         self._paper_outputs = ca.Function(
             "outputs", [z, p], [energy, duration, c, node_states, omega, power, ca.horzcat(*alpha_cols, aN),
                                 ca.horzcat(*lift_cols, lN), ca.mmax(ca.fabs(residual))])
@@ -484,7 +582,7 @@ class TransitionProblem:
         c, duration, X, omega, phi = self._split(z)
         M = self.M
         _, power, residual, alpha, lift, _, _, total = self.node.map(M)(X, omega, phi, ca.repmat(p[:3], 1, M))
-        energy = ca.sum2(duration / self.intervals / 2 * (total[:-1] + total[1:]))
+        energy = duration / self.intervals * ca.mtimes(total, ca.DM(quadrature_weights(self.transcription, self.intervals)))
         return ca.Function("outputs", [z, p], [energy, duration, c, X, omega, power, alpha, lift,
                                                ca.mmax(ca.fabs(residual))])
 
@@ -497,15 +595,16 @@ class TransitionProblem:
         lbz[3 * N], ubz[3 * N] = DURATION_BOUNDS_S[0] / TIME_SCALE_S, DURATION_BOUNDS_S[1] / TIME_SCALE_S
         off, ns = self.layout["offset_states"], self.layout["n_states"]
         if ns:
-            lo = np.tile([-np.inf, -np.inf, -lim.pitch_max_rad, -np.inf, -np.inf, -np.inf], n + 1)
+            K = ns // 6
+            lo = np.tile([-np.inf, -np.inf, -lim.pitch_max_rad, -np.inf, -np.inf, -np.inf], K)
             hi = -lo
             x0 = ac.initial_state(req.altitude_m)
             band = ac.mission.altitude_band_m
             lo[5::6], hi[5::6] = req.altitude_m - band, req.altitude_m + band   # |h − h0| ≤ band
             lo[:6], hi[:6] = x0, x0                    # initial state fixed
-            lo[6 * n + 5], hi[6 * n + 5] = req.altitude_m, req.altitude_m   # h_f = h_0
-            lo[6 * n + 3], hi[6 * n + 3] = 0.0, 0.0    # q_f = 0
-            lbz[off:off + ns], ubz[off:off + ns] = lo / np.tile(STATE_SCALE, n + 1), hi / np.tile(STATE_SCALE, n + 1)
+            lo[6 * (K - 1) + 5], hi[6 * (K - 1) + 5] = req.altitude_m, req.altitude_m   # h_f = h_0
+            lo[6 * (K - 1) + 3], hi[6 * (K - 1) + 3] = 0.0, 0.0    # q_f = 0
+            lbz[off:off + ns], ubz[off:off + ns] = lo / np.tile(STATE_SCALE, K), hi / np.tile(STATE_SCALE, K)
         lbz[off + ns:off + ns + 3 * self.M] = 0.0                               # Ω ≥ 0
         ubz[off + ns:off + ns + 3 * self.M] = lim.rotor_speed_max_rad_s / SPEED_SCALE_RAD_S
         # final lift power P = QΩ = 0, imposed as Ω_lift,f = 0: the same set of optima without
@@ -535,12 +634,10 @@ class TransitionProblem:
         omega_hover, _, _ = hover_trim(ac, req.altitude_m)
         rho = float(density_kg_m3(req.altitude_m))
         # cruise-rotor speed that uses ~90 % of the cruise power at half the final speed
-        lo, hi = 0.0, ac.limits.rotor_speed_max_rad_s
-        for _ in range(50):
-            mid = 0.5 * (lo + hi)
-            p = float(rotor_loads(ac.cruise_rotor, mid, 0.5 * req.final_speed_m_s, rho).power_w)
-            lo, hi = (mid, hi) if p < 0.9 * ac.limits.cruise_power_max_w else (lo, mid)
-        omega_cruise = lo
+        candidates = np.linspace(1.0, ac.limits.rotor_speed_max_rad_s, 400)
+        power = rotor_loads(ac.cruise_rotor, candidates, 0.5 * req.final_speed_m_s, rho).power_w
+        below = np.flatnonzero(power < 0.9 * ac.limits.cruise_power_max_w)
+        omega_cruise = float(candidates[below[-1]]) if below.size else float(candidates[0])
 
         def speeds(tau):
             lift = omega_hover * np.clip(1.0 - tau / 0.8, 0.0, 1.0) ** 0.5
@@ -548,20 +645,18 @@ class TransitionProblem:
 
         tau_knots = knot_fractions(N)
         c = speeds(tau_knots).T                                   # (3, N)
-        speed = ac.mission.initial_speed_m_s + (req.final_speed_m_s * 1.02 - ac.mission.initial_speed_m_s) * self.node_fractions
-        states = np.zeros((n + 1, 6))
-        states[:, 0] = speed
-        states[:, 2] = 0.5 * ac.limits.pitch_max_rad * np.sin(np.pi * self.node_fractions)
-        states[:, 4] = np.concatenate([[0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * duration / n)])
-        states[:, 5] = req.altitude_m
-        states[0, 2] = 0.0
-        # states at the evaluation points (paper mode evaluates midpoints too)
-        eval_states = np.stack([np.interp(self.eval_fractions, self.node_fractions, states[:, i]) for i in range(6)], -1)
+        tau = self.eval_fractions
+        speed = ac.mission.initial_speed_m_s + (req.final_speed_m_s * 1.02 - ac.mission.initial_speed_m_s) * tau
+        eval_states = np.zeros((len(tau), 6))
+        eval_states[:, 0] = speed
+        eval_states[:, 2] = 0.5 * ac.limits.pitch_max_rad * np.sin(np.pi * tau)
+        eval_states[:, 4] = np.concatenate([[0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(tau) * duration)])
+        eval_states[:, 5] = req.altitude_m
         omega_eval = np.maximum(natural_spline_matrix(N, self.eval_fractions) @ c.T, 0.0)
         phi = self._inflow_angles(ac, eval_states, omega_eval, rho)
         z = [np.ravel(c, order="F") / SPEED_SCALE_RAD_S, [duration / TIME_SCALE_S]]
         if self.layout["n_states"]:
-            z.append(np.ravel(states / STATE_SCALE, order="C"))
+            z.append(np.ravel(eval_states / STATE_SCALE, order="C"))
         z.append(np.ravel(omega_eval.T, order="F") / SPEED_SCALE_RAD_S)
         z.append(np.ravel(phi, order="F"))
         return np.concatenate(z)
@@ -576,13 +671,18 @@ class TransitionProblem:
         return np.clip(phi, 2 * PHI_EPS, 0.5 * np.pi - 2 * PHI_EPS)
 
     # -- solve ----------------------------------------------------------------------------------
-    def solve(self, request: PlanRequest, initial_z=None, on_progress=None, should_stop=None) -> Solution:
+    def solve(self, request: PlanRequest, initial_z=None, on_progress=None, should_stop=None,
+              fixed_control_points=None) -> Solution:
         """Solves for ``request`` (already resolved). ``on_progress(Progress)`` is called at every
-        IPOPT iteration; a true ``should_stop()`` ends the solve (status User_Requested_Stop)."""
+        IPOPT iteration; a true ``should_stop()`` ends the solve (status User_Requested_Stop).
+        ``fixed_control_points`` {(group index 0–2, knot j): rad/s} pins control points (the
+        optimality check of the tests: the optimum over a pinned set is never lower)."""
         req = request
         with self._lock:   # one IPOPT instance per problem: serialize callers
             t0 = time.perf_counter()
             lbz, ubz, lbg, ubg = self._bounds(req)
+            for (group, knot), value in (fixed_control_points or {}).items():
+                lbz[3 * knot + group] = ubz[3 * knot + group] = value / SPEED_SCALE_RAD_S
             z0 = self.initial_guess(req) if initial_z is None else np.clip(initial_z, lbz, ubz)
             iteration = [0]
 
@@ -604,15 +704,61 @@ class TransitionProblem:
                     z_retry = self.initial_guess(req)
                     result = solver(x0=z_retry, p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
                     attempts.append(solver.stats().get("return_status"))
+                # the BEM residual can have several roots (stalled inboard stations at low
+                # advance ratio) and the optimizer is free to use any of them; the model's
+                # answer is the smallest (bem.solve_inflow_angle). Where the optimum sits on
+                # another branch, confine Φ below the next root and re-solve from there.
+                off_branch_stations = 0
+                for branch_pass in range(MAX_BRANCH_PASSES + 1):
+                    if not solver.stats().get("success"):
+                        break
+                    z = np.asarray(result["x"]).ravel()
+                    phi_upper, phi_canonical, off_branch = self.inflow_branch(req, z)
+                    off_branch_stations = int(off_branch.sum())
+                    if not off_branch.any() or branch_pass == MAX_BRANCH_PASSES:
+                        break
+                    phi_slice = slice(self.layout["offset_phi"], self.nz)
+                    ubz[phi_slice] = np.minimum(ubz[phi_slice], np.ravel(phi_upper, order="F"))
+                    z[phi_slice] = np.where(np.ravel(off_branch, order="F"), np.ravel(phi_canonical, order="F"),
+                                            z[phi_slice])
+                    result = solver(x0=np.clip(z, lbz, ubz), p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+                    attempts.append(f"branch fix ({int(off_branch.sum())} stations): " + solver.stats().get("return_status"))
             finally:
                 self._callback.handler = None
             stats = dict(solver.stats())
             if len(attempts) > 1:
                 stats["iter_count"] = iteration[0]       # both attempts
             stats["attempts"] = attempts
+            stats["off_branch_stations"] = off_branch_stations
             solve_time = time.perf_counter() - t0
         z = np.asarray(result["x"]).ravel()
         return self._package(req, z, stats, solve_time)
+
+    def eval_point_states(self, req: PlanRequest, z) -> np.ndarray:
+        """Physical states (M × 6) at the model's evaluation points."""
+        if self.transcription == "paper":
+            return np.asarray(self._paper_eval_states(z, self.parameters(req))).T
+        return np.asarray(self._split(ca.DM(z))[2]).T
+
+    def inflow_branch(self, req: PlanRequest, z):
+        """(Φ upper bounds confining each station to its canonical root, the canonical Φ,
+        stations whose Φ in z is on another branch), each nΦ × M."""
+        ac = self.aircraft.with_changes(req.mass_kg, req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m)
+        _, _, _, omega, phi = self._split(ca.DM(z))
+        omega, phi = np.asarray(omega), np.asarray(phi)
+        states = self.eval_point_states(req, z)
+        axial = {0: -states[:, 1], 1: -states[:, 1], 2: states[:, 0]}
+        uppers, lowers, canon = [], [], []
+        for g, (rotor, _) in enumerate(rotor_groups(ac)):
+            geom = station_geometry(rotor)
+            first_lo, first_hi, found, next_lo = propeller_root_cells(omega[g], axial[g], rotor, geom)
+            uppers.append(np.where(found, next_lo, 0.5 * np.pi - PHI_EPS).T)
+            lowers.append(np.where(found, first_lo, PHI_EPS).T)
+            canon.append(np.where(found, solve_inflow_angle(omega[g], axial[g], rotor, geom), np.nan).T)
+        upper, lower, canonical = np.vstack(uppers), np.vstack(lowers), np.vstack(canon)
+        # off branch: above the next root's cell where a canonical root exists
+        off = np.isfinite(canonical) & (phi > upper + 1e-9)
+        return np.maximum(upper, lower), np.where(np.isfinite(canonical), canonical, phi), off
 
     def _package(self, req, z, stats, solve_time) -> Solution:
         energy, duration, c, node_states, omega, power, alpha, lift, max_res = (
@@ -621,11 +767,38 @@ class TransitionProblem:
         return Solution(
             request=req, status=str(stats.get("return_status", "unknown")), success=bool(stats.get("success", False)),
             iterations=int(stats.get("iter_count", 0)), build_time_s=self.build_time_s, solve_time_s=solve_time,
-            attempts=list(stats.get("attempts", [])),
+            attempts=list(stats.get("attempts", [])), off_branch_stations=stats.get("off_branch_stations", 0),
             energy_j=float(energy.item()), duration_s=float(duration.item()), control_points_rad_s=c,
-            time_s=self.node_fractions * float(duration.item()), states=node_states.T,
-            rotor_speed_rad_s=omega[:, cols].T, power_w=power[:, cols].T, alpha_rad=alpha.ravel()[:len(cols)] if self.transcription == "collocation" else alpha.ravel(),
+            time_s=self.state_fractions * float(duration.item()), states=node_states.T,
+            rotor_speed_rad_s=omega[:, cols].T, power_w=power[:, cols].T, alpha_rad=alpha.ravel()[:len(cols)],
             lift_n=lift.ravel(), max_bem_residual=float(max_res.item()), z=z)
+
+
+def collocation_defects(transcription: str):
+    """(points per interval, defects) of a collocation scheme. Each defect is a pair of
+    (point offset within the interval, coefficient) lists, one on the states X and one on
+    y = h·ẋ/2 (h = T/n), whose sums vanish on the exact solution:
+      trapezoidal      X_1 − X_0 − (y_0 + y_1)
+      Hermite–Simpson  X_2 − X_0 − (y_0 + 4 y_1 + y_2)/3        Simpson, h/6 (ẋ_0 + 4ẋ_m + ẋ_1)
+                       X_1 − (X_0 + X_2)/2 − (y_0 − y_2)/4      Hermite, h/8 (ẋ_0 − ẋ_1)
+    (offsets 0, 1, 2 = start, midpoint, end for Hermite–Simpson)."""
+    if transcription == "trapezoidal":
+        return 1, [([(1, 1.0), (0, -1.0)], [(0, -1.0), (1, -1.0)])]
+    return 2, [([(2, 1.0), (0, -1.0)], [(0, -1 / 3), (1, -4 / 3), (2, -1 / 3)]),
+               ([(1, 1.0), (0, -0.5), (2, -0.5)], [(0, -0.25), (2, 0.25)])]
+
+
+def quadrature_weights(transcription: str, intervals: int) -> np.ndarray:
+    """Weights w_k of ∫ f dt ≈ (T/n) Σ w_k f(τ_k) over the scheme's evaluation points:
+    trapezoid (1/2, 1, …, 1, 1/2) or Simpson (1/6, 4/6, 2/6, …, 4/6, 1/6)."""
+    if transcription == "trapezoidal":
+        w = np.ones(intervals + 1)
+        w[[0, -1]] = 0.5
+        return w
+    w = np.tile([2 / 6, 4 / 6], intervals)
+    w = np.append(w, 1 / 6)
+    w[0] = 1 / 6
+    return w
 
 
 class ProblemCache:

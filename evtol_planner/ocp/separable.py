@@ -50,15 +50,67 @@ def _scatter(rows, cols, shape):
     return pattern, _dm_sparse(summation)
 
 
+class _PointValues(ca.Callback):
+    """vec(Y)(z, p), Y[:, k] = φ(w_k, p, q_k), evaluated numerically: gather, point data and
+    the compiled φ mapped over the grid, memoized on (z, p) (IPOPT asks for f and g at the
+    same point). Derivatives, which CasADi only needs to exist here (the solver uses the
+    assembled ones), come from the symbolic form ``exact``."""
+
+    def __init__(self, evaluate, exact: ca.Function):
+        ca.Callback.__init__(self)
+        self.evaluate, self.exact = evaluate, exact
+        self._key, self._value = None, None
+        self.construct("point_values", {"enable_fd": False})
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return self.exact.sparsity_in(i)
+
+    def get_sparsity_out(self, i):
+        return self.exact.sparsity_out(i)
+
+    def eval(self, arg):
+        z, p = (np.asarray(a.nonzeros()) for a in arg)
+        key = z.tobytes() + p.tobytes()
+        if key != self._key:
+            self._key, self._value = key, self.evaluate(z, p)
+        return [self._value]
+
+    @staticmethod
+    def _derivative(fn, name, inames, onames, opts):
+        args = [ca.MX.sym(f"a{i}", fn.sparsity_in(i)) for i in range(fn.n_in())]
+        return ca.Function(name, args, list(fn.call(args)), inames, onames, opts)
+
+    def has_forward(self, nfwd):
+        return True
+
+    def get_forward(self, nfwd, name, inames, onames, opts):
+        return self._derivative(self.exact.forward(nfwd), name, inames, onames, opts)
+
+    def has_reverse(self, nadj):
+        return True
+
+    def get_reverse(self, nadj, name, inames, onames, opts):
+        return self._derivative(self.exact.reverse(nadj), name, inames, onames, opts)
+
+
 class SeparableNLP:
     """Builds the nlpsol problem dictionary and the exact jac_g / hess_lag functions."""
 
     def __init__(self, point: ca.Function, index: np.ndarray, nz: int, n_p: int,
-                 linear_a, linear_b, objective_weights: np.ndarray, point_parameters, point_data=None):
+                 linear_a, linear_b, objective_weights: np.ndarray, point_parameters, point_data=None,
+                 numeric_point_parameters=None, numeric_point_data=None):
         """``point``: SX function (w, p_point, q) → y; ``index``: (nw × M) integer positions of
         each point's w in z; ``linear_a`` (ng × nz) and ``linear_b`` (ng × ny·M): scipy.sparse;
         ``objective_weights``: (ny·M,); ``point_parameters``: MX p (n_p) → p_point;
-        ``point_data``: (MX z, MX p) → Q (nq × M), or None when φ takes no data (nq = 0)."""
+        ``point_data``: (MX z, MX p) → Q (nq × M), or None when φ takes no data (nq = 0);
+        ``numeric_point_parameters`` / ``numeric_point_data``: the same on numpy arrays (then
+        f and g evaluate the compiled φ directly, not through CasADi's graph)."""
         self.point = point
         nw, M = index.shape
         ny = point.size1_out(0)
@@ -77,6 +129,8 @@ class SeparableNLP:
         # φ itself stays an SX function (cheap, and CasADi may differentiate it for its own
         # multiplier bookkeeping); its Jacobian and Hessian, the bulk of the work, are compiled.
         point_jac, point_vjp, point_hess = compiled([point_jac, point_vjp, point_hess], f"{point.name()}_{nw}x{ny}")
+        (point_fast,) = compiled([point], f"{point.name()}_{nw}x{ny}_values")
+        point_fast_map = point_fast.map(M)
 
         # scatter patterns (numeric, once)
         jr, jc = jac.sparsity().get_triplet()
@@ -101,7 +155,21 @@ class SeparableNLP:
         A, B = _dm_sparse(linear_a), _dm_sparse(linear_b)
         weights = ca.DM(objective_weights)
         Q = point_data(z, p) if point_data is not None else ca.MX(0, M)
-        Y = point.map(M)(W, P, Q)
+        Y_exact = ca.Function("point_values_exact", [z, p], [ca.vec(point.map(M)(W, P, Q))])
+        if numeric_point_parameters is not None and (point_data is None or numeric_point_data is not None):
+            gather = index.ravel(order="F")
+            nq = point.size1_in(2)
+
+            def evaluate(z_num, p_num):
+                w_num = z_num[gather].reshape(M, nw).T
+                p_point = np.tile(np.reshape(numeric_point_parameters(p_num), (-1, 1)), (1, M))
+                q_num = numeric_point_data(z_num, p_num) if point_data is not None else np.zeros((0, M))
+                return ca.vec(point_fast_map(w_num, p_point, q_num.reshape(nq, M)))
+
+            self._values = _PointValues(evaluate, Y_exact)
+            Y = ca.reshape(self._values(z, p), ny, M)
+        else:
+            Y = point.map(M)(W, P, Q)
         g = ca.mtimes(A, z) + ca.mtimes(B, ca.vec(Y))
         f = ca.dot(weights, ca.vec(Y))
         jac_y = ca.MX(jac_y_pattern, ca.mtimes(jac_y_sum, ca.vec(point_jac.map(M)(W, P, Q))))
