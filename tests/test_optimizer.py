@@ -10,10 +10,14 @@ from evtol_planner.ocp.resimulate import compare, resimulate, schedule_from_plan
 from evtol_planner.plan import plan_from_solution
 
 
+_CACHES = {}
+
+
 @pytest.fixture(scope="module")
 def solved(paper_aircraft):
     cache = ProblemCache(paper_aircraft)
     sol = cache.solve(PlanRequest(num_control_points=6, intervals=40))
+    _CACHES["paper"] = cache
     return paper_aircraft, sol, plan_from_solution(sol, paper_aircraft)
 
 
@@ -52,6 +56,22 @@ def test_resimulation_reproduces_the_plan(solved):
     assert abs(cmp["energy_rel_diff"]) < 0.01
     assert abs(cmp["final_speed_rel_diff"]) < 0.01
     assert abs(cmp["final_altitude_diff_m"]) < 1.0
+
+
+@pytest.mark.parametrize("group, knot, step_rad_s", [(2, 1, -0.5), (0, 2, 0.5), (1, 3, -0.5), (2, 4, 0.5)])
+def test_optimum_is_a_minimum_under_pinned_controls(solved, group, knot, step_rad_s):
+    """Pin one control point 0.5 rad/s away from the optimum and re-optimize everything else
+    (primal-dual warm start): E never drops below E*. The directions are feasible ones: the
+    cruise rotor runs at its power limit early on, so +0.5 rad/s there has no feasible point."""
+    ac, sol, plan = solved
+    problem = _CACHES["paper"].get(sol.request)
+    value = sol.control_points_rad_s[group, knot] + step_rad_s
+    pinned = problem.solve(sol.request, initial_z=sol.z, initial_multipliers=sol.multipliers,
+                           fixed_control_points={(group, knot): value})
+    assert pinned.success, pinned.attempts
+    assert pinned.control_points_rad_s[group, knot] == pytest.approx(value, abs=1e-9)
+    assert pinned.energy_j >= sol.energy_j * (1 - 1e-7)
+    print(f"group {group} knot {knot} {step_rad_s:+.0f} rad/s: E {pinned.energy_j / sol.energy_j - 1:+.2e} relative")
 
 
 @pytest.mark.parametrize("field, value", [("final_speed_m_s", float("nan")), ("final_speed_m_s", -3.0),

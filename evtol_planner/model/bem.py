@@ -266,6 +266,9 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
     a, fa, b, fb = lo, f_lo, hi, f_hi
     phi = 0.5 * (a + b)
     width_ref = np.abs(b - a)
+    # converged where the bracket is below tolerance or R is zero to rounding (regula falsi
+    # approaches from one side, so the residual test usually ends the search first)
+    done_scale = 1e-14 * (np.abs(omega) * np.abs(geom.r) + np.abs(vx) + 1.0)
     for iteration in range(max_iterations):
         denom = fb - fa
         secant = b - fb * (b - a) / np.where(denom == 0.0, 1.0, denom)
@@ -282,7 +285,7 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
         fa_new = np.where(opposite, fb, 0.5 * fa)
         a, fa, b, fb = a_new, fa_new, c, fc
         phi = c
-        if np.all((np.abs(b - a) < tolerance_rad) | (fc == 0.0)):
+        if np.all((np.abs(b - a) < tolerance_rad) | (np.abs(fc) <= done_scale)):
             break
     # Safety net: any station whose φ is not at a sign change of R is re-solved by plain
     # bisection on its full bracket (guaranteed; rarely needed, so cheap on average).

@@ -346,6 +346,7 @@ class Solution:
     z: np.ndarray                     # the NLP variables, for warm starts
     attempts: list = None             # IPOPT status of each attempt (adaptive, then monotone)
     off_branch_stations: int = 0      # (point, station) pairs whose Φ is not the canonical BEM root
+    multipliers: tuple = None         # (λ_z, λ_g) at the solution, for primal-dual warm starts
 
 
 class TransitionProblem:
@@ -404,6 +405,18 @@ class TransitionProblem:
         # update is the fallback, built only when first needed.
         self._nlp, self._fallback_options, self._fallback = nlp, opts, None
         self.outputs = self._outputs_function()
+
+    def _warm_solver(self):
+        """IPOPT started from a previous primal-dual point: variables and multipliers are
+        kept where they are instead of being pushed into the interior, and the barrier starts
+        small (the previous solution is already near the central path's end)."""
+        if getattr(self, "_warm", None) is None:
+            warm = {"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9,
+                    "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9,
+                    "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-5}
+            opts = dict(self._fallback_options, ipopt=dict(self._fallback_options["ipopt"], **warm))
+            self._warm = ca.nlpsol("transition_warm", "ipopt", self._nlp, opts)
+        return self._warm
 
     def _fallback_solver(self):
         if self._fallback is None:
@@ -672,11 +685,13 @@ class TransitionProblem:
 
     # -- solve ----------------------------------------------------------------------------------
     def solve(self, request: PlanRequest, initial_z=None, on_progress=None, should_stop=None,
-              fixed_control_points=None) -> Solution:
+              fixed_control_points=None, initial_multipliers=None) -> Solution:
         """Solves for ``request`` (already resolved). ``on_progress(Progress)`` is called at every
         IPOPT iteration; a true ``should_stop()`` ends the solve (status User_Requested_Stop).
         ``fixed_control_points`` {(group index 0–2, knot j): rad/s} pins control points (the
-        optimality check of the tests: the optimum over a pinned set is never lower)."""
+        optimality check of the tests: the optimum over a pinned set is never lower).
+        ``initial_multipliers`` (λ_z, λ_g) of a previous solution, with ``initial_z``, make
+        this a primal-dual warm start."""
         req = request
         with self._lock:   # one IPOPT instance per problem: serialize callers
             t0 = time.perf_counter()
@@ -697,8 +712,18 @@ class TransitionProblem:
             attempts = []
             try:
                 solver = self.solver
-                result = solver(x0=z0, p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
-                attempts.append(solver.stats().get("return_status"))
+                args = dict(p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+                if initial_z is not None and initial_multipliers is not None:
+                    solver = self._warm_solver()
+                    result = solver(x0=z0, lam_x0=initial_multipliers[0], lam_g0=initial_multipliers[1], **args)
+                    attempts.append("warm start: " + solver.stats().get("return_status"))
+                    if not solver.stats().get("success") and not attempts[-1].endswith("User_Requested_Stop"):
+                        solver = self.solver
+                        result = solver(x0=z0, **args)
+                        attempts.append(solver.stats().get("return_status"))
+                else:
+                    result = solver(x0=z0, **args)
+                    attempts.append(solver.stats().get("return_status"))
                 if not solver.stats().get("success") and attempts[-1] != "User_Requested_Stop":
                     solver = self._fallback_solver()
                     z_retry = self.initial_guess(req)
@@ -721,7 +746,9 @@ class TransitionProblem:
                     ubz[phi_slice] = np.minimum(ubz[phi_slice], np.ravel(phi_upper, order="F"))
                     z[phi_slice] = np.where(np.ravel(off_branch, order="F"), np.ravel(phi_canonical, order="F"),
                                             z[phi_slice])
-                    result = solver(x0=np.clip(z, lbz, ubz), p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+                    solver = self._warm_solver()
+                    result = solver(x0=np.clip(z, lbz, ubz), lam_x0=result["lam_x"], lam_g0=result["lam_g"],
+                                    p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
                     attempts.append(f"branch fix ({int(off_branch.sum())} stations): " + solver.stats().get("return_status"))
             finally:
                 self._callback.handler = None
@@ -732,7 +759,9 @@ class TransitionProblem:
             stats["off_branch_stations"] = off_branch_stations
             solve_time = time.perf_counter() - t0
         z = np.asarray(result["x"]).ravel()
-        return self._package(req, z, stats, solve_time)
+        solution = self._package(req, z, stats, solve_time)
+        solution.multipliers = (np.asarray(result["lam_x"]).ravel(), np.asarray(result["lam_g"]).ravel())
+        return solution
 
     def eval_point_states(self, req: PlanRequest, z) -> np.ndarray:
         """Physical states (M × 6) at the model's evaluation points."""
@@ -821,10 +850,12 @@ class ProblemCache:
         req = resolve_request(request, self.aircraft)
         problem = self.get(req)
         key = (req.num_control_points, req.transcription, req.intervals)
-        z0 = self._last_z.get(key) if warm_start else None
-        solution = problem.solve(req, initial_z=z0, on_progress=on_progress, should_stop=should_stop)
+        previous = self._last_z.get(key) if warm_start else None
+        z0, multipliers = previous if previous is not None else (None, None)
+        solution = problem.solve(req, initial_z=z0, on_progress=on_progress, should_stop=should_stop,
+                                 initial_multipliers=multipliers)
         if solution.success:
-            self._last_z[key] = solution.z
+            self._last_z[key] = (solution.z, solution.multipliers)
         return solution
 
 
