@@ -1,7 +1,7 @@
 """Optimizer wall time: NLP build and solve in fresh processes, solve alone, warm re-solve.
 
     .venv/bin/python benchmarks/plan.py [--runs 5] [--config default|paper_code|both]
-        [--transcription collocation|paper|both]
+        [--transcription collocation|trapezoidal|paper|both]
 
 Targets (issue 3, this 2-core machine): default collocation plan, build + solve in a fresh
 process ≤ 3 s median; solve alone ≤ 1 s; warm re-solve ≤ 0.5 s. Compiled point functions are
@@ -75,15 +75,15 @@ def bench(cfg, transcription, runs):
         t0 = time.perf_counter()
         sols.append(prob.solve(req))
         solves.append(time.perf_counter() - t0)
-    print(f"solve alone (NLP built)   : {spread(solves)}")
+    print(f"solve alone (NLP built)   : {spread(solves)}, attempts {sols[-1].attempts}")
     warm_req = resolve_request(PlanRequest(transcription=transcription, final_speed_m_s=46.0), ac)
     warm, warm_it = [], []
     for _ in range(runs):
         t0 = time.perf_counter()
-        s = prob.solve(warm_req, initial_z=sols[-1].z)
+        s = prob.solve(warm_req, initial_z=sols[-1].z, initial_multipliers=sols[-1].multipliers)
         warm.append(time.perf_counter() - t0)
         warm_it.append(s.iterations)
-    print(f"warm re-solve (V_f 45→46) : {spread(warm)}, {sorted(set(warm_it))} it, {s.status}")
+    print(f"warm re-solve (V_f 45→46) : {spread(warm)}, {sorted(set(warm_it))} it, {s.attempts}")
     return {"config": cfg, "transcription": transcription, "fresh_total_s": total, "solve_s": solves,
             "warm_s": warm, "first": first, "iterations": [r["iterations"] for r in fresh]}
 
@@ -92,7 +92,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--config", default="both", choices=["default", "paper_code", "both"])
-    ap.add_argument("--transcription", default="both", choices=["collocation", "paper", "both"])
+    ap.add_argument("--transcription", default="both", choices=["collocation", "trapezoidal", "paper", "both"])
     ap.add_argument("--json")
     args = ap.parse_args()
     configs = ["default", "paper_code"] if args.config == "both" else [args.config]
