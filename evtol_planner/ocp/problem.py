@@ -43,6 +43,7 @@ from .splines import knot_fractions, natural_spline_matrix
 TRANSCRIPTIONS = ("collocation", "trapezoidal", "paper")
 DEFAULT_INTERVALS = {"collocation": 60, "trapezoidal": 60, "paper": 30}
 COLLOCATION_SCHEMES = ("collocation", "trapezoidal")
+BEM_SLOPE_MIN = 0.05       # per rad, on the normalized residual R/√(V_tip² + V_x² + 1)
 MAX_BRANCH_PASSES = 6      # re-solves that move the BEM inflow angles onto the canonical root
 STATE_SCALE = np.array([50.0, 5.0, 0.1, 0.1, 500.0, 100.0])
 SPEED_SCALE_RAD_S = 100.0
@@ -252,8 +253,8 @@ def build_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
     """The collocation NLP's point function φ(w, p, q), w = [X/σ_x (6), Ω/σ_Ω (3), Φ, T/σ_T],
     p = [mass, R_lift, R_cruise, 1/n], q = polar Taylor data: y = [T·ẋ/(2n)/σ_x (6),
     T·P_total/n/σ_E, BEM residuals, P_lift,f/P_max, P_lift,r/P_max, P_cruise/P_max, horizontal
-    speed]: everything nonlinear the trapezoidal transcription needs at one node, the rest
-    being linear in z and y (see separable.py)."""
+    speed, dR/dΦ per station]: everything nonlinear the collocation needs at one point, the
+    rest being linear in z and y (see separable.py)."""
     lim = aircraft.limits
     n_phi = node.size1_in(2)
     w = ca.SX.sym("w", 6 + 3 + n_phi + 1)
@@ -270,7 +271,10 @@ def build_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
                    residual,
                    power[0] / lim.lift_power_max_w, power[1] / lim.lift_power_max_w,
                    power[2] / lim.cruise_power_max_w,
-                   horizontal_speed_m_s(x[0], x[1], x[2], CASADI))
+                   horizontal_speed_m_s(x[0], x[1], x[2], CASADI),
+                   # dR/dΦ per station (R is station-wise, so one directional derivative along
+                   # the Φ block is the diagonal): the slope constraint keeps each root transversal
+                   ca.jtimes(residual, w, ca.vertcat(ca.DM.zeros(9), ca.DM.ones(n_phi), 0)))
     return ca.Function("point", [w, p, q], [y], ["w", "p", "q"], ["y"])
 
 
@@ -445,7 +449,7 @@ class TransitionProblem:
         lay, n_phi = self.layout, self.n_phi
         point = build_point_function(ac, build_node_function(ac, polar_data=True))
         ny = point.size1_out(0)
-        Y_F, Y_E, Y_R, Y_P, Y_V = 0, 6, 7, 7 + n_phi, 7 + n_phi + 3      # rows of y
+        Y_F, Y_E, Y_R, Y_P, Y_V, Y_S = 0, 6, 7, 7 + n_phi, 7 + n_phi + 3, 7 + n_phi + 4    # rows of y
         # w_k = [X_k, Ω_k, Φ_k, T] as positions in z
         k = np.arange(M)
         index = np.concatenate([lay["offset_states"] + 6 * k[None, :] + np.arange(6)[:, None],
@@ -502,6 +506,14 @@ class TransitionProblem:
             rows_b.append(r0 + kk), cols_b.append(y_col(kk, Y_P + 2)), vals_b.append(1.0)
         for name in ("pitch", "altitude_band", "final_altitude"):
             block(name, 0)       # bounds on X in this transcription
+        # R decreasing through its root, dR/dΦ ≤ −s_min: the root the model's bracketed search
+        # finds (R > 0 at Φ → 0, first crossing downwards). Without it the optimizer may sit on
+        # the unstable middle root of a stalled station or at a fold (a double root that any
+        # perturbation removes), and the plan does not re-simulate.
+        r0 = block("bem_slope", n_phi * M)
+        for kk in range(M):
+            for i in range(n_phi):
+                rows_b.append(r0 + n_phi * kk + i), cols_b.append(y_col(kk, Y_S + i)), vals_b.append(1.0)
         r0 = block("final_speed", 1)
         rows_b.append(r0), cols_b.append(y_col(M - 1, Y_V)), vals_b.append(1.0)
         block("final_pitch_rate", 0)
@@ -632,6 +644,8 @@ class TransitionProblem:
         ubg[s["cruise_power"]] = 1.0
         lbg[s["pitch"]], ubg[s["pitch"]] = -lim.pitch_max_rad, lim.pitch_max_rad
         lbg[s["final_speed"]], ubg[s["final_speed"]] = req.final_speed_m_s, np.inf
+        if "bem_slope" in s:
+            lbg[s["bem_slope"]], ubg[s["bem_slope"]] = -np.inf, -BEM_SLOPE_MIN
         band = ac.mission.altitude_band_m
         lbg[s["altitude_band"]], ubg[s["altitude_band"]] = -band, band
         return lbz, ubz, lbg, ubg
