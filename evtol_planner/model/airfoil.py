@@ -37,6 +37,10 @@ class AnalyticPolar:
                 self.cd0 + self.cd1_per_rad * alpha_rad + self.cd2_per_rad2 * alpha_rad**2,
                 self.cd1_per_rad + 2 * self.cd2_per_rad2 * alpha_rad, 2 * self.cd2_per_rad2 * one)
 
+    def taylor_numeric(self, alpha_rad):
+        """``taylor`` on numpy arrays."""
+        return self.taylor(np.asarray(alpha_rad, dtype=float), None)
+
 
 @dataclass(frozen=True, eq=False)
 class TaylorPolar:

@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from ..model.airfoil import TaylorPolar
+from ..model.airfoil import AnalyticPolar, TaylorPolar
 from ..model.aircraft import Aircraft, evaluate_model, hover_trim
 from ..model.atmosphere import density_kg_m3
 from ..model.backend import CASADI
@@ -510,10 +510,14 @@ class TransitionProblem:
         # finds (R > 0 at Φ → 0, first crossing downwards). Without it the optimizer may sit on
         # the unstable middle root of a stalled station or at a fold (a double root that any
         # perturbation removes), and the plan does not re-simulate.
-        r0 = block("bem_slope", n_phi * M)
+        # (only for polars that stall: with the linear analytic polar R has a single root)
+        stalls = [not isinstance(rotor.airfoil, AnalyticPolar) for rotor, rows in rotor_groups(ac)
+                  for _ in range(rows.stop - rows.start)]
+        stations = [i for i in range(n_phi) if stalls[i]]
+        r0 = block("bem_slope", len(stations) * M)
         for kk in range(M):
-            for i in range(n_phi):
-                rows_b.append(r0 + n_phi * kk + i), cols_b.append(y_col(kk, Y_S + i)), vals_b.append(1.0)
+            for j, i in enumerate(stations):
+                rows_b.append(r0 + len(stations) * kk + j), cols_b.append(y_col(kk, Y_S + i)), vals_b.append(1.0)
         r0 = block("final_speed", 1)
         rows_b.append(r0), cols_b.append(y_col(M - 1, Y_V)), vals_b.append(1.0)
         block("final_pitch_rate", 0)

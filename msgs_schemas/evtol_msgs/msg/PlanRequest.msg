@@ -6,5 +6,5 @@ int32 num_control_points
 float64 lift_rotor_diameter_m
 float64 cruise_rotor_diameter_m
 float64 mass_kg
-string transcription      # "collocation" (default when empty) or "paper"
+string transcription      # "collocation" (Hermite–Simpson, default when empty), "trapezoidal" or "paper"
 bool execute              # stream the plan's setpoints once solved
