@@ -22,6 +22,9 @@ def ros_environment():
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")   # keep DDS on loopback
     env.setdefault("ROS_DOMAIN_ID", str(random.randint(100, 200)))
+    # IPOPT's linear algebra otherwise spins OpenMP threads (measured: 2 s of system time per
+    # 15 iterations, no wall-time gain) on the core the real-time simulator needs
+    env.setdefault("OMP_NUM_THREADS", "1")
     return env
 
 
