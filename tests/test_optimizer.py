@@ -45,17 +45,20 @@ def test_efficiency_recomputed_from_states(solved):
     assert plan["efficiency"] == pytest.approx(0.5 * ac.mass_kg * (v**2 - 0.1**2) / sol.energy_j, rel=1e-3)
 
 
-@pytest.mark.skipif(not os.environ.get("EVTOL_SLOW_TESTS"), reason="slow (> 10 min with the numpy BEM): EVTOL_SLOW_TESTS=1")
 def test_resimulation_reproduces_the_plan(solved):
-    """DOP853 at rtol 1e-9 through the numeric model: the collocation optimum holds up.
-    Bound for 40 trapezoidal intervals: 1 % in energy and final speed, 1 m in altitude."""
+    """DOP853 at rtol 1e-8 through the numeric model (bracketed BEM, not the NLP's lifted
+    angles): the Hermite–Simpson optimum holds up. Bound: 0.1 % in energy and final speed,
+    0.1 m in final altitude (issue 3 asks 0.5 % / 0.5 m of the default transcription)."""
     ac, sol, plan = solved
     resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0])
     cmp = compare(plan, resim, ac)
-    print(cmp)
-    assert abs(cmp["energy_rel_diff"]) < 0.01
-    assert abs(cmp["final_speed_rel_diff"]) < 0.01
-    assert abs(cmp["final_altitude_diff_m"]) < 1.0
+    print({k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")})
+    assert abs(cmp["energy_rel_diff"]) < 1e-3
+    assert abs(cmp["final_speed_rel_diff"]) < 1e-3
+    assert abs(cmp["final_altitude_diff_m"]) < 0.1
+    # the constraints hold along the flown trajectory, not only at the model points
+    assert cmp["violations"]["pitch_rad"] < 1e-3
+    assert cmp["violations"]["cruise_power_w"] < 1e-3 * ac.limits.cruise_power_max_w
 
 
 @pytest.mark.parametrize("group, knot, step_rad_s", [(2, 1, -0.5), (0, 2, 0.5), (1, 3, -0.5), (2, 4, 0.5)])
@@ -81,3 +84,19 @@ def test_bad_requests_name_the_field(paper_aircraft, field, value):
     with pytest.raises(RequestError) as exc:
         resolve_request(PlanRequest(**{field: value}), paper_aircraft)
     assert field in str(exc.value) and "allowed range" in str(exc.value)
+
+
+def test_default_aircraft_plan_flies_as_planned_on_the_canonical_bem_root(default_aircraft):
+    """The stalling polar gives the cruise rotor several BEM roots at low speed: the optimizer
+    must stay on the one the numeric model finds, or the re-simulation drifts (measured before
+    the slope constraint and branch passes: −2 % final speed, +4 m altitude). 20 intervals."""
+    ac = default_aircraft
+    sol = ProblemCache(ac).solve(PlanRequest(intervals=20))
+    assert sol.success and sol.off_branch_stations == 0, sol.attempts
+    plan = plan_from_solution(sol, ac)
+    resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0], rtol=1e-7, atol=1e-7)
+    cmp = compare(plan, resim, ac)
+    print(sol.attempts, {k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")})
+    assert abs(cmp["energy_rel_diff"]) < 5e-3
+    assert abs(cmp["final_speed_rel_diff"]) < 5e-3
+    assert abs(cmp["final_altitude_diff_m"]) < 0.5
