@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 
 PAPER = {"efficiency": 0.2467, "energy_j": 16.18e6, "duration_s": 13.49, "final_x_m": 356.0,
          "final_speed_m_s": 46.0, "max_theta_rad": 0.1}
-ALL_CASES = ["default:collocation", "default:paper", "paper_code:collocation", "paper_code:paper"]
+ALL_CASES = ["default:collocation", "default:trapezoidal", "paper_code:collocation", "paper_code:paper"]
 
 
 def run_case(cfg: str, transcription: str, figures: Path) -> dict:

@@ -100,3 +100,12 @@ def test_default_aircraft_plan_flies_as_planned_on_the_canonical_bem_root(defaul
     assert abs(cmp["energy_rel_diff"]) < 5e-3
     assert abs(cmp["final_speed_rel_diff"]) < 5e-3
     assert abs(cmp["final_altitude_diff_m"]) < 0.5
+
+
+def test_paper_march_refused_for_table_polars(default_aircraft, paper_aircraft):
+    """The paper's march with a spline polar exhausts memory (OOM-killed at 24 GB): refused up
+    front with the field named, never attempted; fine with the analytic polar."""
+    with pytest.raises(RequestError) as exc:
+        resolve_request(PlanRequest(transcription="paper"), default_aircraft)
+    assert "transcription" in str(exc.value) and "collocation" in str(exc.value)
+    assert resolve_request(PlanRequest(transcription="paper"), paper_aircraft).transcription == "paper"

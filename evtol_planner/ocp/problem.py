@@ -103,6 +103,12 @@ def resolve_request(request: PlanRequest, aircraft: Aircraft) -> PlanRequest:
     transcription = request.transcription or "collocation"
     if transcription not in TRANSCRIPTIONS:
         raise RequestError("transcription", request.transcription, f"one of {list(TRANSCRIPTIONS)} or empty")
+    if transcription == "paper" and not all(isinstance(r.airfoil, AnalyticPolar) for r, _ in rotor_groups(aircraft)):
+        # the march is one symbolic graph differentiated whole; with a spline polar its
+        # Hessian needs > 24 GB (measured: the process was killed by the OOM killer)
+        raise RequestError("transcription", transcription,
+                           f"'collocation' or 'trapezoidal' for aircraft '{aircraft.name}': 'paper' needs analytic "
+                           "airfoil polars")
     return PlanRequest(
         final_speed_m_s=values["final_speed_m_s"] or aircraft.mission.final_speed_m_s,
         altitude_m=values["altitude_m"] or aircraft.mission.altitude_m,
