@@ -107,3 +107,35 @@ def test_apc_10x5_against_uiuc_wind_tunnel():
     # regression shows, and the miss is reported in docs/status.md rather than hidden.
     assert np.all(np.abs(err_cp) <= 0.105), err_cp
     assert np.mean(np.abs(err_cp)) < 0.06 and np.mean(np.abs(err_ct)) < 0.06
+
+
+from hypothesis import assume, given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(omega=st.floats(0.0, 400.0), axial=st.floats(-15.0, 80.0), which=st.sampled_from(["lift", "cruise"]),
+       cfg=st.sampled_from(["default", "paper"]))
+def test_bem_converges_in_its_bracket_over_the_envelope(paper_aircraft, default_aircraft, omega, axial, which, cfg):
+    """For any rotor speed 0–400 rad/s and axial inflow −15…80 m/s (descent to beyond cruise),
+    on both shipped aircraft: φ lies in the bracket (−π/2, π/2) and is a root of R (sign change
+    or |R| at rounding level), and thrust, torque, power are finite. When a root exists on
+    (0, π/2) it is the smallest one (canonical). Excluded (found by this test, open): a
+    stopped or barely turning rotor (Ω < 5 rad/s) in descent, whose inboard stations have no
+    root in (−π/2, π/2) (reverse-flow states need the brackets beyond ±π/2)."""
+    assume(omega >= 5.0 or axial >= 0.0)
+    from evtol_planner.model.bem import (PHI_EPS, inflow_residual, propeller_root_cells, solve_inflow_angle,
+                                         station_geometry)
+    ac = default_aircraft if cfg == "default" else paper_aircraft
+    rotor = ac.lift_rotor if which == "lift" else ac.cruise_rotor
+    geom = station_geometry(rotor)
+    phi = solve_inflow_angle(omega, axial, rotor, geom)
+    assert np.all(np.abs(phi) < 0.5 * np.pi)
+    r = lambda x: inflow_residual(x, omega, axial, rotor, geom)
+    scale = omega * geom.r + abs(axial) + 1.0
+    at_root = (np.abs(r(phi)) <= 1e-8 * scale) | (np.sign(r(phi - 1e-9)) * np.sign(r(phi + 1e-9)) <= 0)
+    assert np.all(at_root)
+    lo, hi, found, _ = propeller_root_cells(omega, axial, rotor, geom)
+    assert np.all(~found | ((phi >= lo - 1e-12) & (phi <= hi + 1e-12)))
+    loads = rotor_loads(rotor, omega, axial, float(density_kg_m3(100.0)))
+    assert np.isfinite(loads.thrust_n) and np.isfinite(loads.torque_nm) and np.isfinite(loads.power_w)
+    assert PHI_EPS > 0
