@@ -162,6 +162,48 @@ def cmd_replay(args):
     return 0
 
 
+def cmd_study(args):
+    from . import studies as S
+
+    if args.kind == "refinement":
+        tasks = S.refinement_tasks(args.control_points, args.config, args.intervals)
+        summary = S.refinement_summary
+    else:
+        tasks = S.disk_loading_tasks(args.config, args.intervals)
+        summary = S.disk_loading_summary
+    out = args.json or f"recordings/study_{args.kind.replace('-', '_')}.json"
+    records = S.run_sweep(tasks, out_path=out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                          summary_fn=summary, study=args.kind)
+    result = summary(records)
+    from .plan import atomic_write_text
+    atomic_write_text(out, json.dumps({"study": args.kind, "complete": len(records) == len(tasks),
+                                       "results": records, "summary": result}, indent=1))
+    if args.kind == "refinement":
+        print(f"metric: {S.METRIC}")
+        print(f"{'N':>4s} {'relative error':>15s} {'E [MJ]':>9s} {'ΔE vs datum':>12s}  status")
+        for r in records:
+            err = "datum" if r.get("relative_error") is None and r.get("success") else (
+                f"{100 * r['relative_error']:.3f} %" if r.get("relative_error") is not None else "–")
+            de = f"{100 * r.get('energy_rel_diff', 0.0):+.3f} %" if r.get("success") else "–"
+            e = f"{r['energy_j'] / 1e6:.4f}" if r.get("success") else "–"
+            print(f"{r['control_points']:4d} {err:>15s} {e:>9s} {de:>12s}  {r['status']}")
+        print(f"monotone decrease: {'yes' if result.get('monotone') else 'no'}")
+        if args.plot:
+            S.plot_refinement(records, args.plot)
+    else:
+        print(f"{'rotor':>6s} {'D [m]':>6s} {'DL [N/m²]':>10s} {'η [%]':>7s} {'E [MJ]':>8s}  status")
+        for r in records:
+            ok = r.get("success")
+            print(f"{r['rotor']:>6s} {r['diameter_m']:6.3f} {r.get('disk_loading_n_m2', float('nan')):10.1f} "
+                  f"{100 * r['efficiency'] if ok else float('nan'):7.2f} {r['energy_j'] / 1e6 if ok else float('nan'):8.3f}  {r['status']}")
+        for rotor, v in result["sensitivity_pct_eta_per_10pct_area"].items():
+            print(f"{rotor}: {v:+.2f} % η per 10 % disk area (paper ≈ {S.PAPER_SENSITIVITY[rotor]} %)")
+        if args.plot:
+            S.plot_disk_loading(records, args.plot)
+    print(f"results: {out}")
+    return 0 if all(r.get("success") for r in records) else 3
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="evtol-planner", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -206,6 +248,15 @@ def build_parser():
     y.add_argument("--wait-for-subscribers", type=float, default=3.0, metavar="S",
                    help="start once a subscriber matched, waiting at most S seconds (0: start at once)")
     y.set_defaults(func=cmd_replay)
+    w = sub.add_parser("study", help="spline refinement (Fig 5) or disk-loading sensitivity (Fig 6) sweeps")
+    w.add_argument("kind", choices=["refinement", "disk-loading"])
+    w.add_argument("--control-points", type=int, nargs="+", default=list(range(4, 25, 2)))
+    w.add_argument("--config"), w.add_argument("--intervals", type=int, default=0)
+    w.add_argument("--json"), w.add_argument("--plot")
+    w.add_argument("--workers", type=int, default=0, help="local processes (default: all cores)")
+    w.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): run the sweep on that cluster")
+    w.add_argument("--resume", action="store_true", help="skip the points already in the --json file")
+    w.set_defaults(func=cmd_study)
     return ap
 
 
