@@ -9,7 +9,7 @@ from evtol_planner import studies as S
 
 
 def test_refinement_sweep_on_a_local_dask_cluster_then_resume(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed      # a pinned dependency: a missing install must fail, not skip
     out = tmp_path / "refinement.json"
     tasks = S.refinement_tasks([4, 6], intervals=20)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
