@@ -97,13 +97,14 @@ def main():
     ap.add_argument("--cases", default=",".join(ALL_CASES))
     args = ap.parse_args()
     rows = []
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
     for case in args.cases.split(","):
         cfg, transcription = case.split(":")
         rows.append(run_case(cfg, transcription, ROOT / "docs" / "figures"))
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=1))
-    out.with_suffix(".md").write_text(markdown(rows))
+        # written after every case, so a stopped run keeps what it measured
+        out.with_suffix(".json").write_text(json.dumps(rows, indent=1))
+        out.with_suffix(".md").write_text(markdown(rows))
     print(markdown(rows))
 
 
