@@ -35,7 +35,7 @@ from ..model.bem import (PHI_EPS, propeller_root_cells, aerodynamic_speed_rad_s,
                          solve_inflow_angle, station_geometry, station_loads)
 from ..model.dynamics import (RotorForces, horizontal_speed_m_s, rotor_axial_speeds_m_s, state_derivative,
                               total_power_w, transition_efficiency)
-from .separable import SeparableNLP
+from .separable import MemoizedNumeric, SeparableNLP
 from .splines import knot_fractions, natural_spline_matrix
 
 # collocation: Hermite–Simpson (separated form, 4th order); trapezoidal: 2nd order, kept for
@@ -200,59 +200,6 @@ def polar_taylor_numeric(aircraft: Aircraft, phi: np.ndarray) -> np.ndarray:
         for j, v in enumerate(rotor.airfoil.taylor_numeric(alpha)):
             rows_out[j + 1].append(v)
     return np.vstack([np.vstack(r) for r in rows_out])
-
-
-class PolarTaylorData(ca.Callback):
-    """Φ-dependent point data of the collocation NLP as a CasADi callback: scipy's splines
-    on all stations and points at once, memoized on z (IPOPT evaluates f, g, ∇f, ∂g/∂z and
-    ∇²L at the same iterate, and the data are not differentiated)."""
-
-    def __init__(self, aircraft: Aircraft, problem: "TransitionProblem"):
-        ca.Callback.__init__(self)
-        self.aircraft, self.problem = aircraft, problem
-        self.rows = POLAR_DATA_ROWS * problem.n_phi
-        self._key, self._value = None, None
-        self.construct("polar_taylor_data", {"enable_fd": False})
-
-    def get_n_in(self):
-        return 1
-
-    def get_n_out(self):
-        return 1
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.problem.nz, 1)
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(self.rows, self.problem.M)
-
-    # the data are held constant when differentiating (see separable.py): zero derivatives,
-    # which CasADi's multiplier bookkeeping asks for
-    def has_forward(self, nfwd):
-        return True
-
-    def get_forward(self, nfwd, name, inames, onames, opts):
-        z, out = ca.MX.sym("z", self.problem.nz), ca.MX.sym("out", self.rows, self.problem.M)
-        seed = ca.MX.sym("seed", self.problem.nz, nfwd)
-        return ca.Function(name, [z, out, seed], [ca.MX.zeros(self.rows, self.problem.M * nfwd)],
-                           inames, onames, opts)
-
-    def has_reverse(self, nadj):
-        return True
-
-    def get_reverse(self, nadj, name, inames, onames, opts):
-        z, out = ca.MX.sym("z", self.problem.nz), ca.MX.sym("out", self.rows, self.problem.M)
-        seed = ca.MX.sym("seed", self.rows, self.problem.M * nadj)
-        return ca.Function(name, [z, out, seed], [ca.MX.zeros(self.problem.nz, nadj)], inames, onames, opts)
-
-    def eval(self, arg):
-        z = np.asarray(arg[0]).ravel()
-        key = z.tobytes()
-        if key != self._key:
-            lay = self.problem.layout
-            phi = z[lay["offset_phi"]:].reshape(self.problem.M, self.problem.n_phi).T
-            self._key, self._value = key, polar_taylor_numeric(self.aircraft, phi)
-        return [self._value]
 
 
 def build_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
@@ -545,7 +492,12 @@ class TransitionProblem:
         than CasADi's bspline on MX), the symbolic form otherwise."""
         ac = self.aircraft
         if all(hasattr(r.airfoil, "taylor_numeric") for r, _ in rotor_groups(ac)):
-            self._polar_callback = PolarTaylorData(ac, self)
+            # scipy's splines on all stations and points at once; held constant when
+            # differentiating (zero derivatives: see separable.py)
+            numeric = self._numeric_point_data()
+            z = ca.MX.sym("z", self.nz)
+            constant = ca.Function("polar_data_constant", [z], [ca.MX.zeros(POLAR_DATA_ROWS * self.n_phi, self.M)])
+            self._polar_callback = MemoizedNumeric("polar_taylor_data", lambda z_num: numeric(z_num, None), constant)
             return lambda z, p: self._polar_callback(z)
         return lambda z, p: polar_taylor(ac, self._split(z)[4])
 

@@ -50,20 +50,21 @@ def _scatter(rows, cols, shape):
     return pattern, _dm_sparse(summation)
 
 
-class _PointValues(ca.Callback):
-    """vec(Y)(z, p), Y[:, k] = φ(w_k, p, q_k), evaluated numerically: gather, point data and
-    the compiled φ mapped over the grid, memoized on (z, p) (IPOPT asks for f and g at the
-    same point). Derivatives, which CasADi only needs to exist here (the solver uses the
-    assembled ones), come from the symbolic form ``exact``."""
+class MemoizedNumeric(ca.Callback):
+    """A function of the NLP variables evaluated numerically (``evaluate`` on numpy arrays)
+    and memoized on its inputs: IPOPT asks for f, g, ∇f, ∂g/∂z and ∇²L at the same iterate.
+    Derivatives, which CasADi only needs to exist here (the solver uses the assembled ones),
+    come from the symbolic form ``exact`` (same inputs and outputs; a constant ``exact``
+    makes data that are held fixed when differentiating)."""
 
-    def __init__(self, evaluate, exact: ca.Function):
+    def __init__(self, name: str, evaluate, exact: ca.Function):
         ca.Callback.__init__(self)
         self.evaluate, self.exact = evaluate, exact
         self._key, self._value = None, None
-        self.construct("point_values", {"enable_fd": False})
+        self.construct(name, {"enable_fd": False})
 
     def get_n_in(self):
-        return 2
+        return self.exact.n_in()
 
     def get_n_out(self):
         return 1
@@ -75,10 +76,10 @@ class _PointValues(ca.Callback):
         return self.exact.sparsity_out(i)
 
     def eval(self, arg):
-        z, p = (np.asarray(a.nonzeros()) for a in arg)
-        key = z.tobytes() + p.tobytes()
+        values = [np.asarray(a.nonzeros()) for a in arg]
+        key = b"".join(v.tobytes() for v in values)
         if key != self._key:
-            self._key, self._value = key, self.evaluate(z, p)
+            self._key, self._value = key, self.evaluate(*values)
         return [self._value]
 
     @staticmethod
@@ -166,7 +167,8 @@ class SeparableNLP:
                 q_num = numeric_point_data(z_num, p_num) if point_data is not None else np.zeros((0, M))
                 return ca.vec(point_fast_map(w_num, p_point, q_num.reshape(nq, M)))
 
-            self._values = _PointValues(evaluate, Y_exact)
+            # vec(Y): gather, point data and the compiled φ mapped over the grid
+            self._values = MemoizedNumeric("point_values", evaluate, Y_exact)
             Y = ca.reshape(self._values(z, p), ny, M)
         else:
             Y = point.map(M)(W, P, Q)
