@@ -114,6 +114,13 @@ def rotor_from_dict(data, where: str, base_dir: Path) -> Rotor:
                               f"(got {len(r)}, {len(chord)}, {len(twist)})")
         if np.any(np.diff(r) <= 0):
             raise ConfigError(f"{where}: field 'r_m' must be strictly increasing")
+        if "resample_stations" in sec.data:
+            # Measured geometries come at coarse stations (UIUC: every 0.05 R); the trapezoid
+            # with zero tip load then under-integrates the tip region, so loads need more
+            # stations than the geometry has. Chord and twist are linear between the given ones.
+            n = sec.integer("resample_stations", 3, 2000)
+            fine = np.linspace(r[0], r[-1], n)
+            chord, twist, r = np.interp(fine, r, chord), np.interp(fine, r, twist), fine
     else:
         n = sec.integer("num_stations", 3, 200)
         chord_ends = sec.numbers("chord_m", 0, 10)

@@ -83,30 +83,65 @@ def test_bracketed_solve_zeroes_residual(default_aircraft):
         assert np.all(small | crossing)
 
 
+def _apc_10x5(resample_stations=None):
+    """APC Thin Electric 10×5 as transcribed (tests/data/apc10x5), optionally resampled."""
+    from pathlib import Path
+
+    import yaml
+
+    from evtol_planner.config import rotor_from_dict
+    data_dir = Path(__file__).parent / "data" / "apc10x5"
+    data = yaml.safe_load((data_dir / "apc_10x5.yaml").read_text())
+    if resample_stations:
+        data["resample_stations"] = resample_stations
+    exp = np.loadtxt(data_dir / "uiuc_apce_10x5_5400rpm.csv")
+    return rotor_from_dict(data, "apc_10x5.yaml", data_dir), exp[(exp[:, 0] >= 0.1) & (exp[:, 0] <= 0.55)]
+
+
+def _apc_coefficients(rotor, advance_ratio):
+    omega = 5400 * np.pi / 30
+    n, d, rho = omega / (2 * np.pi), 2 * rotor.radius_m, 1.225
+    loads = rotor_loads(rotor, np.full(len(advance_ratio), omega), advance_ratio * n * d, rho)
+    return loads.thrust_n / (rho * n**2 * d**4), loads.power_w / (rho * n**3 * d**5)
+
+
 def test_apc_10x5_against_uiuc_wind_tunnel():
     """APC Thin Electric 10×5 at 5400 rpm (geometry, NACA 4412 polar and UIUC data as in
     CCBlade.jl's tutorial, shipped in tests/data/apc10x5): CT and CP within ±10 % of the
-    wind-tunnel values for J in 0.1–0.55."""
-    from pathlib import Path
-    from evtol_planner.config import load_rotor
-    data_dir = Path(__file__).parent / "data" / "apc10x5"
-    rotor = load_rotor(data_dir / "apc_10x5.yaml")
-    exp = np.loadtxt(data_dir / "uiuc_apce_10x5_5400rpm.csv")
-    exp = exp[(exp[:, 0] >= 0.1) & (exp[:, 0] <= 0.55)]
-    omega = 5400 * np.pi / 30
-    n, d, rho = omega / (2 * np.pi), 2 * rotor.radius_m, 1.225
-    loads = rotor_loads(rotor, np.full(len(exp), omega), exp[:, 0] * n * d, rho)
-    ct = loads.thrust_n / (rho * n**2 * d**4)
-    cp = loads.power_w / (rho * n**3 * d**5)
-    err_ct = ct / exp[:, 1] - 1
-    err_cp = cp / exp[:, 2] - 1
+    wind-tunnel values for J in 0.1–0.55, with the loads integrated to convergence (240
+    stations, chord and twist linear between the 18 measured ones)."""
+    rotor, exp = _apc_10x5(resample_stations=240)
+    ct, cp = _apc_coefficients(rotor, exp[:, 0])
+    err_ct, err_cp = ct / exp[:, 1] - 1, cp / exp[:, 2] - 1
     print("J", exp[:, 0], "\nCT err", np.round(err_ct, 3), "\nCP err", np.round(err_cp, 3))
+    # measured: CT −4.7 %…+9.2 %, CP −8.0 %…+3.2 %
     assert np.all(np.abs(err_ct) <= 0.10), err_ct
-    # measured: CP −10.004 % at J = 0.233 (the worst point; CT is within −6.5 %…+7.4 %), i.e.
-    # the issue's ±10 % is missed by 0.004 points at one J; the bound here is 10.5 % so that a
-    # regression shows, and the miss is reported in docs/status.md rather than hidden.
-    assert np.all(np.abs(err_cp) <= 0.105), err_cp
-    assert np.mean(np.abs(err_cp)) < 0.06 and np.mean(np.abs(err_ct)) < 0.06
+    assert np.all(np.abs(err_cp) <= 0.10), err_cp
+    assert np.mean(np.abs(err_cp)) < 0.05 and np.mean(np.abs(err_ct)) < 0.06
+
+
+def test_apc_10x5_loads_converge_in_the_station_count():
+    """The trapezoid with zero load at the tip under-integrates the tip region on the 18
+    measured stations (0.05 R apart): CP there is ~2 % low (−10.0 % vs −8.0 % against the
+    wind tunnel at J = 0.233). Resampling converges: 240 → 480 stations changes CT and CP by
+    < 0.1 %, and 18 stations differ from the converged value by more than 1 %."""
+    rotor18, exp = _apc_10x5()
+    j = exp[:, 0]
+    ct18, cp18 = _apc_coefficients(rotor18, j)
+    ct240, cp240 = _apc_coefficients(_apc_10x5(240)[0], j)
+    ct480, cp480 = _apc_coefficients(_apc_10x5(480)[0], j)
+    assert np.max(np.abs(ct480 / ct240 - 1)) < 1e-3 and np.max(np.abs(cp480 / cp240 - 1)) < 1e-3
+    assert np.max(np.abs(cp18 / cp480 - 1)) > 0.01
+    assert np.all(cp18 < cp480)  # the linear tip segment always loses load
+
+
+def test_resampled_stations_keep_the_given_geometry():
+    """resample_stations: chord and twist are linear between the given stations, the ends kept."""
+    rotor18, _ = _apc_10x5()
+    rotor, _ = _apc_10x5(resample_stations=35)  # every given station lies on this grid (17 gaps × 2 + 1)
+    assert len(rotor.r_m) == 35 and rotor.r_m[0] == rotor18.r_m[0] and rotor.r_m[-1] == rotor18.r_m[-1]
+    np.testing.assert_allclose(rotor.chord_m[::2], rotor18.chord_m, rtol=1e-12)
+    np.testing.assert_allclose(rotor.twist_rad[1::2], 0.5 * (rotor18.twist_rad[:-1] + rotor18.twist_rad[1:]), rtol=1e-12)
 
 
 from hypothesis import assume, given, settings, strategies as st  # noqa: E402
