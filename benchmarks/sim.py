@@ -1,49 +1,179 @@
-"""Simulator physics throughput (fast mode) and the CPU share that 200 Hz real time needs.
+"""Simulator benchmark (issue 5): physics throughput in fast mode, the CPU share that 200 Hz
+real time needs, and the setpoint → state latency through ROS 2.
 
-    .venv/bin/python benchmarks/sim.py [--seconds 5]
+    .venv/bin/python benchmarks/sim.py [--latency-seconds 20] [--skip-latency]
 
-Targets (issue 5): ≥ 50× real time in fast mode at 200 Hz, < 25 % of a core at 200 Hz real
-time. Latency percentiles need the ROS nodes and are not measured here yet.
+Throughput: one RK4 step (BEM in all four stages) per call, timed over the default plan's
+transition controls (benchmarks/results/plan_default_collocation.json: fold crossings,
+retries and all) and in steady hover, for the compiled kernel and the numpy model (the
+baseline, same process). Targets: ≥ 50× real time in fast mode at 200 Hz; < 25 % of a core
+at 200 Hz real time; p99 setpoint → state latency ≤ 5 ms.
+
+Latency: the sim node runs as its own process at 200 Hz, real time, publishing every step;
+this process publishes setpoints to be applied on arrival (plan_time_s < 0), each with a
+distinct front lift-rotor speed, and takes the latency of each as the time from its publish
+call to the arrival of the first /sim/rotors message that flew it. The node's CPU time over
+the window (from /proc) gives its share of a core.
 """
 import argparse
+import json
+import os
+import random
+import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
 from evtol_planner.config import DEFAULT_CONFIG, PAPER_CODE_CONFIG, load_aircraft  # noqa: E402
 from evtol_planner.model.aircraft import hover_trim  # noqa: E402
 from sim_node.simulator import Simulator  # noqa: E402
 
+PLAN = ROOT / "benchmarks" / "results" / "plan_default_collocation.json"
+RATE_HZ = 200.0
+
+
+def _time_steps(sim, speeds):
+    costs = np.empty(len(speeds))
+    for i, s in enumerate(speeds):
+        t0 = time.perf_counter()
+        sim.set_rotor_speeds(s)
+        sim.step()
+        costs[i] = time.perf_counter() - t0
+    return costs
+
+
+def _line(name, costs, sim):
+    steps_per_s = 1.0 / costs.mean()
+    return (f"{name:34s}: step {1e6 * np.median(costs):7.1f} µs median, {1e6 * costs.mean():8.1f} µs mean "
+            f"(p99 {1e6 * np.percentile(costs, 99):7.1f} µs), {steps_per_s:6.0f} steps/s = "
+            f"{steps_per_s / RATE_HZ:5.1f}× real time at {RATE_HZ:.0f} Hz; CPU at 200 Hz real time ≈ "
+            f"{100 * RATE_HZ / steps_per_s:5.1f} % of a core; kernel retries {sim.retried_steps}, "
+            f"numeric fallbacks {sim.fallback_steps}"), steps_per_s
+
+
+def throughput():
+    from evtol_planner.ocp.resimulate import schedule_from_plan
+
+    lines, rates = [], {}
+    cases = [("default", DEFAULT_CONFIG), ("paper_code", PAPER_CODE_CONFIG)]
+    for name, path in cases:
+        ac = load_aircraft(path)
+        omega, _, _ = hover_trim(ac)
+        hover = np.tile([omega, omega, 0.0], (2000, 1))
+        for compiled in (True, False):
+            kind = "compiled" if compiled else "numpy"
+            sim = Simulator(ac, step_s=1.0 / RATE_HZ, compiled=compiled)
+            n = 2000 if compiled else 60
+            text, rate = _line(f"{name} hover ({kind})", _time_steps(sim, hover[:n]), sim)
+            lines.append(text)
+            rates[(name, "hover", kind)] = rate
+        if name == "default" and PLAN.exists():
+            plan = json.loads(PLAN.read_text())
+            schedule = schedule_from_plan(plan)
+            t = np.arange(0.0, float(plan["duration_s"]), 1.0 / RATE_HZ)
+            speeds = schedule(t)
+            for compiled in (True, False):
+                kind = "compiled" if compiled else "numpy"
+                sim = Simulator(ac, step_s=1.0 / RATE_HZ, compiled=compiled)
+                use = speeds if compiled else speeds[:60]
+                text, rate = _line(f"default transition ({kind})", _time_steps(sim, use), sim)
+                if compiled:
+                    text += f"; {len(use)} steps, final u {sim.sim.state[0]:.4f} m/s, h {sim.sim.state[5]:.4f} m"
+                lines.append(text)
+                rates[("default", "transition", kind)] = rate
+    for key in [k for k in rates if k[2] == "compiled"]:
+        base = rates.get((key[0], key[1], "numpy"))
+        if base:
+            lines.append(f"speed-up compiled/numpy, {key[0]} {key[1]}: {rates[key] / base:.0f}×")
+    return lines
+
+
+def latency(seconds):
+    import rclpy
+    from rclpy.node import Node
+
+    from evtol_msgs.msg import RotorSpeedSetpoint, RotorTelemetry
+
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("ROS_DOMAIN_ID", str(random.randint(100, 200)))
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
+    ac = load_aircraft(DEFAULT_CONFIG)
+    omega, _, _ = hover_trim(ac)
+    exe = Path(sys.executable).parent / "evtol-sim-node"
+    proc = subprocess.Popen([str(exe), "--ros-args", "-p", f"physics_rate_hz:={RATE_HZ}",
+                             "-p", "setpoint_timeout_s:=60.0"], env=env)
+    rclpy.init()
+    node = Node("latency_probe")
+    sent, latencies = {}, []
+
+    def on_rotors(msg):
+        t = time.perf_counter()
+        key = round(msg.lift_front_speed_rad_s, 9)
+        if key in sent:
+            latencies.append(t - sent.pop(key))
+
+    pub = node.create_publisher(RotorSpeedSetpoint, "/planner/rotor_setpoints", 10)
+    node.create_subscription(RotorTelemetry, "/sim/rotors", on_rotors, 100)
+    try:
+        deadline = time.monotonic() + 60
+        while pub.get_subscription_count() == 0 or node.count_publishers("/sim/rotors") == 0:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            if time.monotonic() > deadline:
+                raise RuntimeError("sim node did not come up within 60 s")
+        # the first setpoint starts the sim (it idles before); let it settle for a second
+        pub.publish(RotorSpeedSetpoint(lift_front_rad_s=omega, lift_rear_rad_s=omega, plan_time_s=-1.0))
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.01)
+        cpu0, wall0 = _cpu_seconds(proc.pid), time.monotonic()
+        i, next_send = 0, time.monotonic()
+        while time.monotonic() < wall0 + seconds:
+            now = time.monotonic()
+            if now >= next_send:
+                i += 1
+                value = round(omega + 1e-3 * i, 9)      # a distinct, physically neutral speed
+                msg = RotorSpeedSetpoint(lift_front_rad_s=value, lift_rear_rad_s=omega, plan_time_s=-1.0)
+                sent[value] = time.perf_counter()
+                pub.publish(msg)
+                # random phase against the sim's step clock
+                next_send = now + 0.05 + random.uniform(0.0, 0.005)
+            rclpy.spin_once(node, timeout_sec=0.0005)
+        cpu = (_cpu_seconds(proc.pid) - cpu0) / (time.monotonic() - wall0)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        proc.terminate()
+        proc.wait(10)
+    lat = np.array(latencies) * 1e3
+    return [f"setpoint → /sim/rotors latency over {len(lat)} setpoints ({len(sent)} never seen): "
+            f"p50 {np.percentile(lat, 50):.2f} ms, p90 {np.percentile(lat, 90):.2f} ms, "
+            f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms (target p99 ≤ 5 ms)",
+            f"sim node CPU at {RATE_HZ:.0f} Hz real time, publishing every step: {100 * cpu:.1f} % of a core "
+            f"(target < 25 %)"]
+
+
+def _cpu_seconds(pid):
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=5.0)
-    ap.add_argument("--rate-hz", type=float, default=200.0)
+    ap.add_argument("--latency-seconds", type=float, default=20.0)
+    ap.add_argument("--skip-latency", action="store_true")
     args = ap.parse_args()
-    for (name, path), compiled in [(c, k) for c in (("default", DEFAULT_CONFIG), ("paper_code", PAPER_CODE_CONFIG))
-                                   for k in (False, True)]:
-        ac = load_aircraft(path)
-        sim = Simulator(ac, step_s=1.0 / args.rate_hz, compiled=compiled)
-        name = f"{name} ({'compiled' if compiled else 'numpy'})"
-        omega, _, _ = hover_trim(ac)
-        sim.set_rotor_speeds(np.array([omega, omega, 120.0]))
-        sim.step()          # the first step after a reset is numeric (it seeds the BEM angles)
-        costs = []
-        t_end = time.perf_counter() + args.seconds
-        while time.perf_counter() < t_end:
-            t0 = time.perf_counter()
-            sim.step()
-            costs.append(time.perf_counter() - t0)
-        costs = np.array(costs)
-        steps_per_s = 1.0 / costs.mean()
-        print(f"{name:22s}: RK4 step {1e3 * np.median(costs):.2f} ms median (p99 {1e3 * np.percentile(costs, 99):.2f} ms), "
-              f"{steps_per_s:.0f} steps/s = {steps_per_s / args.rate_hz:.2f}× real time at {args.rate_hz:.0f} Hz "
-              f"(target ≥ 50×); CPU at {args.rate_hz:.0f} Hz real time ≈ {100 * args.rate_hz / steps_per_s:.0f} % of a core "
-              f"(target < 25 %); fallback steps {sim.fallback_steps}")
+    lines = throughput()
+    for line in lines:
+        print(line, flush=True)
+    if not args.skip_latency:
+        for line in latency(args.latency_seconds):
+            print(line, flush=True)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,11 @@ def run_node(make_node, program: str, threads: int = 1, args=None):
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # SIGTERM shuts the context down under a running callback (e.g. a publish in a timer):
+        # that is a shutdown, not a failure
+        if node is not None and node.context.ok():
+            raise
     except ConfigError as exc:
         print(f"{program}: {exc}")
         raise SystemExit(2)

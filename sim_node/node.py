@@ -109,12 +109,12 @@ class SimNode(Node):
             speeds = self.schedule.due(self.sim.sim.time_s)
             if speeds is not None:
                 self.sim.set_rotor_speeds(speeds)
-            out = self.sim.step()
+            self.sim.step()
             cost = time.perf_counter() - t0
             self.step_cost_s = 0.95 * self.step_cost_s + 0.05 * cost if self.steps else cost
             self.steps += 1
             if self.steps % self.publish_every == 0:
-                self.publish(out)
+                self.publish(self.sim.last_outputs)
             if time.monotonic() > budget_end:
                 self.overruns += 1
                 # fall behind gracefully: re-anchor sim time to the wall clock

@@ -9,7 +9,9 @@ import numpy as np
 
 from evtol_planner.model.aircraft import Aircraft, ModelOutputs, evaluate_model
 
-from .kernel import RESIDUAL_TOL, build_step_function, phi_vector
+from .kernel import CAREFUL_NEWTON_ITERATIONS, RESIDUAL_TOL, StepKernel, phi_vector
+
+PIECES_REFRESH_MARGIN_RAD = 0.002   # refresh the polar pieces once α comes this close to their edge
 
 
 class SetpointError(ValueError):
@@ -81,9 +83,9 @@ class SimState:
 
 class Simulator:
     """RK4 over the numeric model. With ``compiled`` (the default) a step runs as compiled C
-    (sim_node/kernel.py: Newton on the BEM angles from the previous stage's); a step whose BEM
-    residual is not converged is redone with the bracketed numeric solve (counted in
-    ``fallback_steps``)."""
+    (sim_node/kernel.py: Newton on the BEM angles from predicted ones, the table polar as its
+    exact local spline pieces); a step the kernels do not converge is redone with the bracketed
+    numeric solve (counted in ``fallback_steps``)."""
 
     def __init__(self, aircraft: Aircraft, step_s: float = 1 / 200, altitude_m=None, compiled: bool = True):
         if not 0 < step_s <= 0.1:
@@ -91,46 +93,103 @@ class Simulator:
         self.aircraft = aircraft
         self.step_s = step_s
         self.altitude_m = altitude_m
-        self._kernel = None
+        self._kernel = self._careful_kernel = None
         if compiled:
-            self._kernel = build_step_function(aircraft)
-        self.fallback_steps = 0
+            self._kernel = StepKernel(aircraft)
+            self._careful_kernel = StepKernel(aircraft, CAREFUL_NEWTON_ITERATIONS)
+        self.fallback_steps = 0       # steps the compiled kernels did not converge: numeric
+        self.retried_steps = 0        # kernel attempts that did not converge
         self.reset()
 
     def reset(self):
         self.sim = SimState(0.0, self.aircraft.initial_state(self.altitude_m), 0.0)
         self.speeds = np.zeros(3)
-        self._phi = None
-        self.last_outputs: ModelOutputs = evaluate_model(self.aircraft, self.sim.state, self.speeds)
+        self._phi = None              # inflow angles, the kernel's (node) order
+        self._pieces = None
+        self._phi_rate = 0.0
+        self._kernel_outputs = None   # the last accepted kernel step's outputs (ModelOutputs on demand)
+        self._last_outputs: ModelOutputs = evaluate_model(self.aircraft, self.sim.state, self.speeds)
+
+    @property
+    def last_outputs(self) -> ModelOutputs:
+        """Model outputs at the start of the last step (ẋ, powers, loads, α, lift)."""
+        if self._kernel_outputs is not None:
+            out, sl = self._kernel_outputs, self._kernel.out_slices
+            ydot = out[sl["ydot"]]
+            self._last_outputs = ModelOutputs(
+                derivative=ydot[:6], power_w=float(ydot[6]), rotor_power_w=out[sl["power"]],
+                rotor_thrust_n=out[sl["thrust"]], rotor_torque_nm=out[sl["torque"]],
+                alpha_rad=float(out[sl["alpha"]][0]), lift_n=float(out[sl["lift"]][0]), phi_rad=None)
+            self._kernel_outputs = None
+        return self._last_outputs
 
     def set_rotor_speeds(self, speeds_rad_s):
         self.speeds = validate_setpoint(speeds_rad_s, self.aircraft.limits.rotor_speed_max_rad_s)
 
+    def _phi_structured(self):
+        if self._phi is None:
+            return None
+        n_l = self.aircraft.lift_rotor.num_evaluated
+        return self._phi[:2 * n_l].reshape(2, n_l), self._phi[2 * n_l:]
+
     def _rhs(self, y):
         # the previous evaluation's inflow angles make each bracketed search start tight
-        out = evaluate_model(self.aircraft, y[:6], self.speeds, phi_guess=self._phi)
-        self._phi = out.phi_rad
+        out = evaluate_model(self.aircraft, y[:6], self.speeds, phi_guess=self._phi_structured())
+        self._phi = phi_vector(out.phi_rad)
         return np.append(out.derivative, out.power_w), out
 
-    def step(self) -> ModelOutputs:
-        """One RK4 step of length step_s."""
-        if self._kernel is not None and self._phi is not None:
-            y = np.append(self.sim.state, self.sim.energy_j)
-            y_next, phi, worst, ydot, power, thrust, torque, alpha, lift = (
-                np.asarray(v).ravel() for v in self._kernel(y, self.speeds, phi_vector(self._phi), self.step_s))
-            if worst[0] < RESIDUAL_TOL and np.all(np.isfinite(y_next)):
-                n_l = self.aircraft.lift_rotor.num_evaluated
-                self._phi = (phi[:2 * n_l].reshape(2, n_l), phi[2 * n_l:])
-                self.sim = SimState(self.sim.time_s + self.step_s, y_next[:6], float(y_next[6]))
-                self.last_outputs = ModelOutputs(
-                    derivative=ydot[:6], power_w=float(ydot[6]),
-                    rotor_power_w=power, rotor_thrust_n=thrust, rotor_torque_nm=torque,
-                    alpha_rad=float(alpha[0]), lift_n=float(lift[0]), phi_rad=self._phi)
-                return self.last_outputs
+    def step(self) -> None:
+        """One RK4 step of length step_s. The fast compiled kernel; if its Newton did not
+        converge, the careful one (more iterations); then the careful one from the bracketed
+        solve's angles at the step's start (a stalled section whose root vanished jumps to
+        the canonical one); only then the numeric RK4 with a bracketed solve in every stage.
+        The outputs at the step's start are ``last_outputs``."""
+        if self._kernel is not None:
+            attempts = ((self._kernel, False), (self._careful_kernel, False), (self._careful_kernel, True))
+            for kernel, reseed in attempts:
+                if reseed or self._phi is None:
+                    self._rhs(np.append(self.sim.state, self.sim.energy_j))
+                    self._phi_rate, self._pieces = 0.0, None
+                if self._kernel_step(kernel):
+                    return
+                self.retried_steps += 1
             self.fallback_steps += 1
-        return self._numeric_step()
+        self._pieces = None
+        self._phi_rate = 0.0
+        self._numeric_step()
 
-    def _numeric_step(self) -> ModelOutputs:
+    def _kernel_step(self, kernel) -> bool:
+        """The step by ``kernel``; False (state unchanged) when it did not converge."""
+        inputs, si, so = kernel.inputs, kernel.in_slices, kernel.out_slices
+        inputs[si["y"]] = *self.sim.state, self.sim.energy_j
+        inputs[si["omega"]] = self.speeds
+        inputs[si["phi"]] = self._phi
+        inputs[si["phi_rate"]] = self._phi_rate
+        inputs[si["h"]] = self.step_s
+        for _ in range(2):      # a second try with the pieces where the first one ended
+            if self._pieces is None:
+                self._pieces = kernel.pieces(inputs[si["phi"]])
+            if kernel.pieces_id != id(self._pieces):        # the buffer holds them already
+                inputs[si["pieces"]] = self._pieces
+                kernel.pieces_id = id(self._pieces)
+            out = kernel.run()
+            margin = out[so["margin"]][0]
+            if margin >= 0 and out[so["residual"]][0] < RESIDUAL_TOL and np.isfinite(out).all():
+                out = out.copy()
+                self._kernel_outputs = out
+                self._phi, self._phi_rate = out[so["phi"]], out[so["phi_rate"]]
+                if margin < PIECES_REFRESH_MARGIN_RAD:
+                    self._pieces = None     # near the edge of its pieces: refresh before it fails
+                y_next = out[so["y_next"]]
+                self.sim = SimState(self.sim.time_s + self.step_s, y_next[:6], float(y_next[6]))
+                return True
+            self._pieces = None
+            if margin >= 0 or not np.isfinite(out[so["phi"]]).all():
+                return False        # Newton, not the pieces
+            inputs[si["phi"]] = out[so["phi"]]
+        return False
+
+    def _numeric_step(self):
         h = self.step_s
         y = np.append(self.sim.state, self.sim.energy_j)
         k1, out = self._rhs(y)
@@ -139,5 +198,4 @@ class Simulator:
         k4, _ = self._rhs(y + h * k3)
         y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         self.sim = SimState(self.sim.time_s + h, y[:6], float(y[6]))
-        self.last_outputs = out
-        return out
+        self._kernel_outputs, self._last_outputs = None, out

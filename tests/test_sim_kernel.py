@@ -55,3 +55,25 @@ def test_setpoints_apply_at_their_plan_time():
     assert np.allclose(s.due(9.25), [1.5]) and np.allclose(s.due(9.6), [2.0])
     s.push(-1.0, [7.0], sim_time_s=12.0)      # unscheduled: due on arrival
     assert np.allclose(s.due(12.0), [7.0])
+
+
+def test_local_spline_pieces_are_the_table_spline(default_aircraft):
+    """The kernel's polar (three knot intervals as power series about their midpoints) equals
+    scipy's spline to rounding anywhere inside the pieces, and the margin says where that holds."""
+    from evtol_planner.model.airfoil import LocalPiecesPolar
+    from evtol_planner.model.backend import NUMPY
+    polar = default_aircraft.cruise_rotor.airfoil
+    rng = np.random.default_rng(3)
+    centre = np.concatenate([rng.uniform(-np.pi, np.pi, 500), polar._piece_table()[0]])   # knots too
+    pieces = LocalPiecesPolar(tuple(polar.local_pieces(centre)), polar.alpha_range_rad)
+    for shift in (0.0, 0.01, -0.03):
+        alpha = centre + shift
+        inside = pieces.margin(alpha, NUMPY) >= 0
+        cl, cd = pieces.coefficients(alpha, NUMPY)
+        cl_ref, cd_ref = polar.coefficients(alpha, NUMPY)
+        assert np.max(np.abs(cl - cl_ref)[inside]) < 1e-12 and np.max(np.abs(cd - cd_ref)[inside]) < 1e-12
+        assert inside.mean() > 0.5
+    far = centre + 0.5                       # beyond three intervals: flagged, and indeed wrong
+    outside = pieces.margin(far, NUMPY) < 0
+    assert outside.mean() > 0.5
+    assert np.max(np.abs(pieces.coefficients(far, NUMPY)[0] - polar.coefficients(far, NUMPY)[0])[outside]) > 1e-3

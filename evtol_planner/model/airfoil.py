@@ -58,6 +58,41 @@ class TaylorPolar:
                 self.cd[0] + d * (self.cd[1] + 0.5 * d * self.cd[2]))
 
 
+PIECE_ROWS = 28   # per station: breakpoints b0..b3, then 3 pieces × (Cl c0..c3, Cd c0..c3)
+
+
+@dataclass(frozen=True)
+class LocalPiecesPolar:
+    """A table polar's own cubic spline pieces around each station's current α, given as data
+    (``PIECE_ROWS`` rows, e.g. CasADi symbols; see ``TablePolar.local_pieces``): three
+    consecutive knot intervals [b0, b1), [b1, b2), [b2, b3], each polynomial in powers of
+    (α − midpoint of its interval). This is the spline itself, not a fit: exact while α stays
+    in [b0, b3] (the simulator's compiled step checks that and redoes a step that left it).
+    Evaluating it is a few multiply-adds instead of a spline search (sim_node/kernel.py)."""
+
+    data: tuple                  # PIECE_ROWS entries
+    alpha_range_rad: tuple       # the table's α range (clamped outside, as TablePolar)
+
+    def coefficients(self, alpha_rad, ops):
+        lo, hi = self.alpha_range_rad
+        a = ops.fmin(ops.fmax(alpha_rad, lo), hi)
+        b = self.data[:4]
+
+        def piece(k, which):
+            c = self.data[4 + 8 * k + 4 * which: 8 + 8 * k + 4 * which]
+            d = a - 0.5 * (b[k] + b[k + 1])
+            return ((c[3] * d + c[2]) * d + c[1]) * d + c[0]
+
+        cl, cd = (ops.where(a < b[1], piece(0, j), ops.where(a < b[2], piece(1, j), piece(2, j))) for j in (0, 1))
+        return cl, cd
+
+    def margin(self, alpha_rad, ops):
+        """How far the clamped α lies inside [b0, b3] (negative: outside, pieces stale)."""
+        lo, hi = self.alpha_range_rad
+        a = ops.fmin(ops.fmax(alpha_rad, lo), hi)
+        return ops.fmin(a - self.data[0], self.data[3] - a)
+
+
 class PolarTableError(ValueError):
     pass
 
@@ -98,6 +133,7 @@ class TablePolar:
                                               make_interp_spline(alpha, cd, k=3)))
         object.__setattr__(self, "_casadi_functions", None)
         object.__setattr__(self, "_taylor_functions", None)
+        object.__setattr__(self, "_pieces", None)
 
     @property
     def alpha_range_rad(self):
@@ -146,6 +182,31 @@ class TablePolar:
         for spline in self._splines:
             out += [spline(a), spline(a, 1) * inside, spline(a, 2) * inside]
         return tuple(out)
+
+    def _piece_table(self):
+        """Breakpoints (the spline's distinct knots) and, per knot interval, the power
+        coefficients of Cl and Cd about the interval's midpoint (exact: the spline is cubic there)."""
+        if self._pieces is None:
+            breaks = np.unique(self._splines[0].t)
+            mid = 0.5 * (breaks[:-1] + breaks[1:])
+            factorial = (1.0, 1.0, 2.0, 6.0)
+            coeffs = np.array([[spline(mid, order) / factorial[order] for order in range(4)]
+                               for spline in self._splines])          # (2 polars, 4 powers, intervals)
+            object.__setattr__(self, "_pieces", (breaks, coeffs))
+        return self._pieces
+
+    def local_pieces(self, alpha_rad) -> np.ndarray:
+        """(PIECE_ROWS, n) data of ``LocalPiecesPolar`` for each α in the 1-D ``alpha_rad``: the
+        knot interval holding α (clamped to the table) and its two neighbours."""
+        breaks, coeffs = self._piece_table()
+        n_int = len(breaks) - 1
+        a = np.minimum(np.maximum(np.asarray(alpha_rad, dtype=float), breaks[0]), breaks[-1])
+        i = np.minimum(np.searchsorted(breaks, a, side="right") - 1, n_int - 1)
+        start = np.minimum(np.maximum(i - 1, 0), n_int - 3)
+        windows = start[None, :] + np.arange(3)[:, None]                      # (3 pieces, n)
+        # rows: 4 breakpoints, then per piece Cl c0..c3 and Cd c0..c3
+        per_piece = coeffs[:, :, windows].transpose(2, 0, 1, 3).reshape(24, len(a))
+        return np.concatenate([breaks[np.append(windows, windows[-1:] + 1, axis=0)], per_piece])
 
     def coefficients(self, alpha_rad, ops):
         """(Cl, Cd) at α, clamped to the table's α range (a full −180°..180° table never clamps)."""

@@ -34,11 +34,12 @@ def compiler() -> str | None:
     return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
 
 
-def compiled(functions: list[ca.Function], name: str) -> list[ca.Function]:
-    """The given functions, loaded from one compiled library (built now if not cached)."""
+def compiled_library(functions: list[ca.Function], name: str) -> Path | None:
+    """Path of the shared library holding the given functions as C (built now if not cached),
+    or None without a C compiler."""
     cc = compiler()
     if cc is None:
-        return functions
+        return None
     directory = cache_dir()
     directory.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=directory) as tmp:
@@ -56,4 +57,12 @@ def compiled(functions: list[ca.Function], name: str) -> list[ca.Function]:
             if result.returncode != 0:
                 raise RuntimeError(f"compiling {name} failed: {result.stderr[-2000:]}")
             os.replace(partial, library)     # atomic: a half-written library never looks complete
+    return library
+
+
+def compiled(functions: list[ca.Function], name: str) -> list[ca.Function]:
+    """The given functions, loaded from one compiled library (uncompiled without a compiler)."""
+    library = compiled_library(functions, name)
+    if library is None:
+        return functions
     return [ca.external(fn.name(), str(library)) for fn in functions]

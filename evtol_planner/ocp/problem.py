@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from ..model.airfoil import AnalyticPolar, TaylorPolar
+from ..model.airfoil import PIECE_ROWS, AnalyticPolar, LocalPiecesPolar, TablePolar, TaylorPolar
 from ..model.aircraft import Aircraft, evaluate_model, hover_trim
 from ..model.atmosphere import density_kg_m3
 from ..model.backend import CASADI
@@ -134,12 +134,14 @@ def rotor_groups(aircraft: Aircraft):
 POLAR_DATA_ROWS = 7   # per station: α0, Cl, Cl', Cl'', Cd, Cd', Cd''
 
 
-def build_node_function(aircraft: Aircraft, polar_data=False) -> ca.Function:
+def build_node_function(aircraft: Aircraft, polar_data=False, polar_pieces=False) -> ca.Function:
     """(state, Ω[3], Φ, p=[mass, R_lift, R_cruise]) → (ẋ, P per rotor[3], normalized BEM
     residuals, α, L, T per rotor[3], Q per rotor[3], total power), as an SX function of one evaluation point
     (eqs 1–6, 14–21 on the CasADi back end; a table polar enters as a never-inlined spline call).
     With ``polar_data`` the polar is instead a 4th input, its Taylor data at every station
-    (POLAR_DATA_ROWS × nΦ, see ``polar_taylor``)."""
+    (POLAR_DATA_ROWS × nΦ, see ``polar_taylor``). With ``polar_pieces`` a table polar is a 4th
+    input of its exact local spline pieces (PIECE_ROWS × nΦ, ``TablePolar.local_pieces``; the
+    simulator's kernel), analytic polars are kept as they are."""
     groups = rotor_groups(aircraft)
     n_phi = groups[-1][1].stop
     x = ca.SX.sym("state", 6)
@@ -147,6 +149,7 @@ def build_node_function(aircraft: Aircraft, polar_data=False) -> ca.Function:
     phi = ca.SX.sym("phi", n_phi)
     p = ca.SX.sym("p", 3)
     data = ca.SX.sym("polar", POLAR_DATA_ROWS * n_phi) if polar_data else None
+    pieces = ca.SX.sym("pieces", PIECE_ROWS * n_phi) if polar_pieces else None
     rho = density_kg_m3(x[5], CASADI)
     axial = rotor_axial_speeds_m_s(x[0], x[1])
     radius = (p[1], p[1], p[2])
@@ -155,6 +158,9 @@ def build_node_function(aircraft: Aircraft, polar_data=False) -> ca.Function:
         if data is not None:
             d = [data[j * n_phi:(j + 1) * n_phi][rows] for j in range(POLAR_DATA_ROWS)]
             rotor = replace(rotor, airfoil=TaylorPolar(d[0], (d[1], d[2], d[3]), (d[4], d[5], d[6])))
+        elif pieces is not None and isinstance(rotor.airfoil, TablePolar):
+            d = tuple(pieces[j * n_phi:(j + 1) * n_phi][rows] for j in range(PIECE_ROWS))
+            rotor = replace(rotor, airfoil=LocalPiecesPolar(d, rotor.airfoil.alpha_range_rad))
         geom = station_geometry(rotor, radius[i], column=True)
         vx, om, phi_g = axial[i], omega[i], phi[rows]
         tip_speed = aerodynamic_speed_rad_s(om, CASADI) * geom.r
@@ -167,10 +173,14 @@ def build_node_function(aircraft: Aircraft, polar_data=False) -> ca.Function:
         powers.append(torque * om)     # P = QΩ
     forces = RotorForces(*thrusts, *powers)
     xdot, extras = state_derivative(aircraft, [x[i] for i in range(6)], forces, mass_kg=p[0], ops=CASADI)
-    return ca.Function("node", [x, omega, phi, p] + ([data] if polar_data else []),
-                       [ca.vertcat(*xdot), ca.vertcat(*powers), ca.vertcat(*residuals), extras["alpha_rad"],
-                        extras["lift_n"], ca.vertcat(*thrusts), ca.vertcat(*torques), total_power_w(aircraft, forces)],
-                       ["state", "omega", "phi", "p"] + (["polar"] if polar_data else []),
+    extra = [data] if polar_data else [pieces] if polar_pieces else []
+    outputs = [ca.vertcat(*xdot), ca.vertcat(*powers), ca.vertcat(*residuals), extras["alpha_rad"],
+               extras["lift_n"], ca.vertcat(*thrusts), ca.vertcat(*torques), total_power_w(aircraft, forces)]
+    # the residual and the loads each rebuild the section state (sin φ, the loss factor, …):
+    # common-subexpression elimination shares them (4 sin, 2 acos per station instead of 8, 4)
+    outputs = ca.cse(outputs)
+    return ca.Function("node", [x, omega, phi, p] + extra, outputs,
+                       ["state", "omega", "phi", "p"] + (["polar"] if polar_data else ["pieces"] if polar_pieces else []),
                        ["xdot", "power", "residual", "alpha", "lift", "thrust", "torque", "total_power"])
 
 
