@@ -9,7 +9,8 @@ retries and all) and in steady hover, for the compiled kernel and the numpy mode
 baseline, same process). Targets: ≥ 50× real time in fast mode at 200 Hz; < 25 % of a core
 at 200 Hz real time; p99 setpoint → state latency ≤ 5 ms.
 
-Latency: the sim node runs as its own process at 200 Hz, real time, publishing every step;
+Latency: the sim node runs as its own process at 200 Hz, real time, publishing every step (an
+on-arrival setpoint is flown at once, the sim then running up to one step ahead of the clock);
 this process publishes setpoints to be applied on arrival (plan_time_s < 0), each with a
 distinct front lift-rotor speed, and takes the latency of each as the time from its publish
 call to the arrival of the first /sim/rotors message that flew it. The node's CPU time over
@@ -19,6 +20,7 @@ import argparse
 import json
 import os
 import random
+import signal
 import subprocess
 import sys
 import time
@@ -37,19 +39,24 @@ PLAN = ROOT / "benchmarks" / "results" / "plan_default_collocation.json"
 RATE_HZ = 200.0
 
 
-def _time_steps(sim, speeds):
+def _time_steps(sim, speeds, batch=1):
+    """Per-step wall times: one ``step`` per setpoint, or ``step_many`` over ``batch`` steps
+    (fast mode: the node flies the steps between two publishes in one call)."""
     costs = np.empty(len(speeds))
-    for i, s in enumerate(speeds):
+    for i in range(0, len(speeds), batch):
         t0 = time.perf_counter()
-        sim.set_rotor_speeds(s)
-        sim.step()
-        costs[i] = time.perf_counter() - t0
+        if batch == 1:
+            sim.set_rotor_speeds(speeds[i])
+            sim.step()
+        else:
+            sim.step_many(speeds[i:i + batch])
+        costs[i:i + batch] = (time.perf_counter() - t0) / len(speeds[i:i + batch])
     return costs
 
 
 def _line(name, costs, sim):
     steps_per_s = 1.0 / costs.mean()
-    return (f"{name:34s}: step {1e6 * np.median(costs):7.1f} µs median, {1e6 * costs.mean():8.1f} µs mean "
+    return (f"{name:44s}: step {1e6 * np.median(costs):7.1f} µs median, {1e6 * costs.mean():8.1f} µs mean "
             f"(p99 {1e6 * np.percentile(costs, 99):7.1f} µs), {steps_per_s:6.0f} steps/s = "
             f"{steps_per_s / RATE_HZ:5.1f}× real time at {RATE_HZ:.0f} Hz; CPU at 200 Hz real time ≈ "
             f"{100 * RATE_HZ / steps_per_s:5.1f} % of a core; kernel retries {sim.retried_steps}, "
@@ -65,11 +72,10 @@ def throughput():
         ac = load_aircraft(path)
         omega, _, _ = hover_trim(ac)
         hover = np.tile([omega, omega, 0.0], (2000, 1))
-        for compiled in (True, False):
-            kind = "compiled" if compiled else "numpy"
-            sim = Simulator(ac, step_s=1.0 / RATE_HZ, compiled=compiled)
-            n = 2000 if compiled else 60
-            text, rate = _line(f"{name} hover ({kind})", _time_steps(sim, hover[:n]), sim)
+        for kind in ("compiled, batches of 16", "compiled", "numpy"):
+            sim = Simulator(ac, step_s=1.0 / RATE_HZ, compiled=kind != "numpy")
+            n = 60 if kind == "numpy" else 2000
+            text, rate = _line(f"{name} hover ({kind})", _time_steps(sim, hover[:n], 16 if "batch" in kind else 1), sim)
             lines.append(text)
             rates[(name, "hover", kind)] = rate
         if name == "default" and PLAN.exists():
@@ -77,11 +83,11 @@ def throughput():
             schedule = schedule_from_plan(plan)
             t = np.arange(0.0, float(plan["duration_s"]), 1.0 / RATE_HZ)
             speeds = schedule(t)
-            for compiled in (True, False):
-                kind = "compiled" if compiled else "numpy"
+            for kind in ("compiled, batches of 16", "compiled", "numpy"):
+                compiled = kind != "numpy"
                 sim = Simulator(ac, step_s=1.0 / RATE_HZ, compiled=compiled)
                 use = speeds if compiled else speeds[:60]
-                text, rate = _line(f"default transition ({kind})", _time_steps(sim, use), sim)
+                text, rate = _line(f"default transition ({kind})", _time_steps(sim, use, 16 if "batch" in kind else 1), sim)
                 if compiled:
                     text += f"; {len(use)} steps, final u {sim.sim.state[0]:.4f} m/s, h {sim.sim.state[5]:.4f} m"
                 lines.append(text)
@@ -93,7 +99,7 @@ def throughput():
     return lines
 
 
-def latency(seconds):
+def latency(seconds, physics_rate_hz=RATE_HZ, publish_rate_hz=0.0):
     import rclpy
     from rclpy.node import Node
 
@@ -106,8 +112,9 @@ def latency(seconds):
     ac = load_aircraft(DEFAULT_CONFIG)
     omega, _, _ = hover_trim(ac)
     exe = Path(sys.executable).parent / "evtol-sim-node"
-    proc = subprocess.Popen([str(exe), "--ros-args", "-p", f"physics_rate_hz:={RATE_HZ}",
-                             "-p", "setpoint_timeout_s:=60.0"], env=env)
+    proc = subprocess.Popen([str(exe), "--ros-args", "-p", f"physics_rate_hz:={float(physics_rate_hz)}",
+                             "-p", f"publish_rate_hz:={float(publish_rate_hz)}", "-p", "setpoint_timeout_s:=60.0"],
+                            env=env, start_new_session=True)
     rclpy.init()
     node = Node("latency_probe")
     sent, latencies = {}, []
@@ -116,7 +123,7 @@ def latency(seconds):
         t = time.perf_counter()
         key = round(msg.lift_front_speed_rad_s, 9)
         if key in sent:
-            latencies.append(t - sent.pop(key))
+            latencies.append((t - sent.pop(key), t))
 
     pub = node.create_publisher(RotorSpeedSetpoint, "/planner/rotor_setpoints", 10)
     node.create_subscription(RotorTelemetry, "/sim/rotors", on_rotors, 100)
@@ -127,7 +134,7 @@ def latency(seconds):
             if time.monotonic() > deadline:
                 raise RuntimeError("sim node did not come up within 60 s")
         # the first setpoint starts the sim (it idles before); let it settle for a second
-        pub.publish(RotorSpeedSetpoint(lift_front_rad_s=omega, lift_rear_rad_s=omega, plan_time_s=-1.0))
+        pub.publish(RotorSpeedSetpoint(lift_front_rad_s=omega, lift_rear_rad_s=omega, cruise_rad_s=60.0, plan_time_s=-1.0))
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.01)
@@ -137,8 +144,11 @@ def latency(seconds):
             now = time.monotonic()
             if now >= next_send:
                 i += 1
-                value = round(omega + 1e-3 * i, 9)      # a distinct, physically neutral speed
-                msg = RotorSpeedSetpoint(lift_front_rad_s=value, lift_rear_rad_s=omega, plan_time_s=-1.0)
+                # a distinct speed each time, both lift groups alike (no pitching), cruise rotor
+                # turning: a slow forward drift from hover
+                value = round(omega + 1e-6 * i, 9)
+                msg = RotorSpeedSetpoint(lift_front_rad_s=value, lift_rear_rad_s=value, cruise_rad_s=60.0,
+                                         plan_time_s=-1.0)
                 sent[value] = time.perf_counter()
                 pub.publish(msg)
                 # random phase against the sim's step clock
@@ -148,14 +158,19 @@ def latency(seconds):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        proc.terminate()
+        proc.send_signal(signal.SIGINT)
         proc.wait(10)
-    lat = np.array(latencies) * 1e3
-    return [f"setpoint → /sim/rotors latency over {len(lat)} setpoints ({len(sent)} never seen): "
-            f"p50 {np.percentile(lat, 50):.2f} ms, p90 {np.percentile(lat, 90):.2f} ms, "
-            f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms (target p99 ≤ 5 ms)",
-            f"sim node CPU at {RATE_HZ:.0f} Hz real time, publishing every step: {100 * cpu:.1f} % of a core "
-            f"(target < 25 %)"]
+    lat = np.array([v for v, _ in latencies]) * 1e3
+    if os.environ.get("EVTOL_BENCH_DEBUG"):
+        t_first = latencies[0][1]
+        print([(round(v * 1e3, 1), round(t - t_first, 2)) for v, t in latencies if v > 0.006])
+    publishing = "every step" if not publish_rate_hz else f"at {publish_rate_hz:.0f} Hz"
+    return [f"physics {physics_rate_hz:.0f} Hz, publishing {publishing}: setpoint → /sim/rotors latency over "
+            f"{len(lat)} setpoints ({len(sent)} never seen): p50 {np.percentile(lat, 50):.2f} ms, "
+            f"p90 {np.percentile(lat, 90):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms "
+            f"(target p99 ≤ 5 ms)",
+            f"physics {physics_rate_hz:.0f} Hz, publishing {publishing}: sim node CPU {100 * cpu:.1f} % of a core "
+            f"(target < 25 % at 200 Hz)"]
 
 
 def _cpu_seconds(pid):
@@ -167,13 +182,15 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--latency-seconds", type=float, default=20.0)
     ap.add_argument("--skip-latency", action="store_true")
+    ap.add_argument("--latency-only", action="store_true")
     args = ap.parse_args()
-    lines = throughput()
+    lines = [] if args.latency_only else throughput()
     for line in lines:
         print(line, flush=True)
     if not args.skip_latency:
-        for line in latency(args.latency_seconds):
-            print(line, flush=True)
+        for rate, publish in ((RATE_HZ, 0.0),):
+            for line in latency(args.latency_seconds, rate, publish):
+                print(line, flush=True)
 
 
 if __name__ == "__main__":

@@ -21,22 +21,26 @@ import numpy as np
 
 from evtol_planner.model.airfoil import PIECE_ROWS, TablePolar
 from evtol_planner.ocp.compiled import compiled_library
-from evtol_planner.ocp.problem import build_node_function, rotor_groups
+from evtol_planner.ocp.problem import BEM_SLOPE_MIN, build_node_function, rotor_groups
 
 NEWTON_ITERATIONS = (2, 1, 1, 1)   # per stage; stage 1 starts from the last step's end at new Ω
 CAREFUL_NEWTON_ITERATIONS = 4   # the retry of a step the fast kernel did not converge
 RESIDUAL_TOL = 1e-8          # normalized BEM residual (see build_node_function)
+# |dR/dΦ| (normalized) at least this at every station, as the optimizer requires: near a fold
+# (a double root about to vanish) the bracketed scan's canonical root is another one
+SLOPE_MIN = BEM_SLOPE_MIN
 PHI_LIMIT = 0.5 * np.pi - 1e-6
 STEP_INPUTS = ("y", "omega", "phi", "phi_rate", "h", "pieces")
 STEP_OUTPUTS = ("y_next", "phi", "residual", "ydot", "power", "thrust", "torque", "alpha", "lift", "margin",
-                "phi_rate")
+                "phi_rate", "phi_start", "slope")
 
 
 def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Function:
     """(y = [state (6), energy], Ω (3), Φ warm start, dΦ/dt estimate, h, polar pieces) →
     (y_next, Φ, max |residual|, ẏ, rotor power (3), thrust (3), torque (3), α, L, piece margin,
-    dΦ/dt over this step), ẏ…L at the step's start; the margin is the smallest distance of any
-    evaluated α inside its pieces (< 0: the pieces are stale)."""
+    dΦ/dt over this step, Φ at the step's start, smallest |dR/dΦ|), ẏ…L at the step's start; the
+    margin is the smallest distance of any evaluated α inside its pieces (< 0: the pieces are
+    stale)."""
     node = build_node_function(aircraft, polar_pieces=True)
     n_phi = node.size1_in(2)
     p = ca.DM([aircraft.mass_kg, aircraft.lift_rotor.radius_m, aircraft.cruise_rotor.radius_m])
@@ -46,11 +50,11 @@ def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Fun
     slope = ca.diag(ca.jacobian(residual, phi))      # stations are independent: R'(φ) is diagonal
     slope = ca.if_else(ca.fabs(slope) < 1e-12, 1e-12, slope)
     newton = ca.Function("sim_newton", [x, om, phi, pieces],
-                         [ca.cse(ca.fmin(ca.fmax(phi - residual / slope, -PHI_LIMIT), PHI_LIMIT))])
+                         ca.cse([ca.fmin(ca.fmax(phi - residual / slope, -PHI_LIMIT), PHI_LIMIT),
+                                 ca.mmin(ca.fabs(slope))]))
     model = ca.Function("sim_model", [x, om, phi, pieces],
                         [ca.vertcat(xdot, total), ca.mmax(ca.fabs(residual)), power, thrust, torque, alpha, lift])
     margin = ca.Function("sim_margin", [phi, pieces], [_piece_margin(aircraft, phi, pieces, n_phi)])
-
     y, omega, phi0, h = ca.MX.sym("y", 7), ca.MX.sym("omega", 3), ca.MX.sym("phi", n_phi), ca.MX.sym("h")
     rate = ca.MX.sym("phi_rate", n_phi)
     pc = ca.MX.sym("pieces", PIECE_ROWS * n_phi)
@@ -58,11 +62,14 @@ def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Fun
 
     iterations = (newton_iterations,) * 4 if isinstance(newton_iterations, int) else tuple(newton_iterations)
 
+    slopes = []
+
     def stage(y_stage, phi_start, index):
         phi_k = phi_start
         for _ in range(iterations[index]):
             margins.append(margin(phi_k, pc))
-            phi_k = newton(y_stage[:6], omega, phi_k, pc)
+            phi_k, slope_k = newton(y_stage[:6], omega, phi_k, pc)
+        slopes.append(slope_k)       # at the last iterate, next to the root
         margins.append(margin(phi_k, pc))
         return (phi_k, *model(y_stage[:6], omega, phi_k, pc))
 
@@ -77,8 +84,31 @@ def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Fun
     smallest = margins[0]
     for m in margins[1:]:
         smallest = ca.fmin(smallest, m)
+    flattest = ca.fmin(ca.fmin(slopes[0], slopes[1]), ca.fmin(slopes[2], slopes[3]))
     return ca.Function("sim_step", [y, omega, phi0, rate, h, pc],
-                       [y_next, phi4, worst, k1, power, thrust, torque, alpha, lift, smallest, (phi4 - phi1) / h])
+                       [y_next, phi4, worst, k1, power, thrust, torque, alpha, lift, smallest, (phi4 - phi1) / h, phi1,
+                        flattest])
+
+
+BATCH_INPUTS = ("y", "phi", "phi_rate", "omega", "h", "pieces")
+BATCH_OUTPUTS = ("y_next", "phi", "phi_rate", "residual", "margin", "ydot", "power", "thrust", "torque",
+                 "alpha", "lift", "slope")
+
+
+def build_batch_function(step: ca.Function, steps: int) -> ca.Function:
+    """``steps`` consecutive steps in one call (CasADi mapaccum: a loop in C), the rotor speeds
+    given per step (3 × steps); every output has one column per step, so the caller can accept
+    the steps up to the first that did not converge."""
+    y, omega, phi, rate, h, pc = (ca.MX.sym(n, step.size_in(i)) for i, n in enumerate(STEP_INPUTS))
+    y_next, phi_next, residual, ydot, power, thrust, torque, alpha, lift, margin, rate_next, _, slope = step(
+        y, omega, phi, rate, h, pc)
+    reordered = ca.Function("sim_step_reordered", [y, phi, rate, omega, h, pc],
+                            [y_next, phi_next, rate_next, residual, margin, ydot, power, thrust, torque, alpha, lift,
+                             slope])
+    batch = reordered.mapaccum("sim_batch_loop", steps, 3)
+    y0, phi0, rate0, h1, pc1 = (ca.MX.sym(n, step.size_in(STEP_INPUTS.index(n))) for n in ("y", "phi", "phi_rate", "h", "pieces"))
+    omegas = ca.MX.sym("omega", 3, steps)
+    return ca.Function("sim_batch", [y0, phi0, rate0, omegas, h1, pc1], batch(y0, phi0, rate0, omegas, h1, pc1))
 
 
 def _piece_margin(aircraft, phi, pieces, n_phi):
@@ -124,23 +154,27 @@ class StepKernel:
     ``out_slices`` (by name, STEP_INPUTS / STEP_OUTPUTS) locate each. Without a C compiler the
     CasADi function itself is called (same results, slower)."""
 
-    def __init__(self, aircraft, newton_iterations=NEWTON_ITERATIONS):
-        self.function = build_step_function(aircraft, newton_iterations)
-        fn = self.function
-        self.n_phi = fn.size1_in(2)
-        self.in_slices = _slices(STEP_INPUTS, [fn.nnz_in(i) for i in range(fn.n_in())])
-        self.out_slices = _slices(STEP_OUTPUTS, [fn.nnz_out(i) for i in range(fn.n_out())])
+    def __init__(self, aircraft, newton_iterations=NEWTON_ITERATIONS, batch_steps=None):
+        step = build_step_function(aircraft, newton_iterations)
+        self.batch_steps = batch_steps
+        fn = step if batch_steps is None else build_batch_function(step, batch_steps)
+        names_in, names_out = (STEP_INPUTS, STEP_OUTPUTS) if batch_steps is None else (BATCH_INPUTS, BATCH_OUTPUTS)
+        self.function = fn
+        self.n_phi = step.size1_in(2)
+        self.in_slices = _slices(names_in, [fn.nnz_in(i) for i in range(fn.n_in())])
+        self.out_slices = _slices(names_out, [fn.nnz_out(i) for i in range(fn.n_out())])
         self.inputs = np.zeros(sum(fn.nnz_in(i) for i in range(fn.n_in())))
         self.outputs = np.zeros(sum(fn.nnz_out(i) for i in range(fn.n_out())))
         self.pieces = _PieceSource(aircraft, self.n_phi)
         self.pieces_id = None       # id() of the pieces array the input buffer holds (Simulator)
-        tag = "".join(map(str, np.atleast_1d(newton_iterations)))
+        tag = "".join(map(str, np.atleast_1d(newton_iterations))) + (f"_b{batch_steps}" if batch_steps else "")
+        name = fn.name()
         library = compiled_library([fn], f"sim_step_{aircraft.name}_{self.n_phi}_n{tag}")
         self._c = None
         if library is not None:
             self._lib = ctypes.CDLL(str(library))
             sizes = [ctypes.c_longlong() for _ in range(4)]
-            self._lib.sim_step_work(*[ctypes.byref(v) for v in sizes])
+            getattr(self._lib, f"{name}_work")(*[ctypes.byref(v) for v in sizes])
             n_arg, n_res, n_iw, n_w = (max(1, v.value) for v in sizes)
             base_in, base_out = self.inputs.ctypes.data, self.outputs.ctypes.data
             arg = [base_in + 8 * sl.start for sl in self.in_slices.values()]
@@ -149,7 +183,7 @@ class StepKernel:
             self._res = (ctypes.c_void_p * n_res)(*res, *[None] * (n_res - len(res)))
             self._iw = np.zeros(n_iw, dtype=np.int64)
             self._w = np.zeros(n_w)
-            self._c = self._lib.sim_step
+            self._c = getattr(self._lib, name)
             self._c.restype = ctypes.c_int
             self._c_args = (self._arg, self._res, self._iw.ctypes.data_as(ctypes.c_void_p),
                             self._w.ctypes.data_as(ctypes.c_void_p), ctypes.c_int(0))
@@ -160,8 +194,9 @@ class StepKernel:
             if self._c(*self._c_args) != 0:
                 raise RuntimeError("compiled sim step failed")
         else:
-            args = [self.inputs[sl] for sl in self.in_slices.values()]
-            self.outputs[:] = np.concatenate([np.asarray(v).ravel() for v in self.function(*args)])
+            args = [ca.reshape(ca.DM(self.inputs[sl]), self.function.size_in(i))
+                    for i, sl in enumerate(self.in_slices.values())]
+            self.outputs[:] = np.concatenate([np.asarray(v).ravel(order="F") for v in self.function(*args)])
         return self.outputs
 
     def __call__(self, y, speeds, phi, phi_rate, step_s, pieces):

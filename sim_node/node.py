@@ -54,6 +54,7 @@ class SimNode(Node):
         self.accepted = 0
         self.steps = 0
         self.overruns = 0
+        self.reported_overruns = 0
         self.step_cost_s = 0.0
         self.wall_start = time.monotonic()
         self.sim_start = 0.0
@@ -82,6 +83,11 @@ class SimNode(Node):
         if self.timed_out:
             self.timed_out = False
             self.diagnose(DiagnosticStatus.OK, "setpoints resumed", {})
+        if msg.plan_time_s < 0 and self.rtf <= 1.0:
+            # an on-arrival setpoint is flown now: the next step may run up to one step ahead
+            # of the wall clock (the following tick then waits), so it does not wait for the
+            # step clock (latency: processing only, not up to one physics period)
+            self.tick(lead_s=self.sim.step_s)
 
     def on_reset(self, request, response):
         self.sim.reset()
@@ -91,7 +97,7 @@ class SimNode(Node):
         response.success, response.message = True, "reset to the initial near-hover state"
         return response
 
-    def tick(self):
+    def tick(self, lead_s=0.0):
         now = time.monotonic()
         if (self.last_setpoint_wall is not None and not self.timed_out
                 and now - self.last_setpoint_wall > self.timeout_s):
@@ -102,17 +108,23 @@ class SimNode(Node):
             # idle until the first setpoint: the aircraft waits in its initial near-hover state
             self.sim_start, self.wall_start = self.sim.sim.time_s, now
             return
-        target = self.sim_start + (now - self.wall_start) * self.rtf
+        target = self.sim_start + (now - self.wall_start) * self.rtf + lead_s
         budget_end = now + 0.05      # never block the executor for long
+        h = self.sim.step_s
         while self.sim.sim.time_s + 1e-12 < target:
+            # the steps due now, up to the next publish, flown in one batch (Simulator.step_many)
+            due = max(1, int(math.ceil((target - self.sim.sim.time_s) / h - 1e-9)))
+            n = min(due, self.publish_every - self.steps % self.publish_every)
             t0 = time.perf_counter()
-            speeds = self.schedule.due(self.sim.sim.time_s)
-            if speeds is not None:
-                self.sim.set_rotor_speeds(speeds)
-            self.sim.step()
-            cost = time.perf_counter() - t0
+            t_sim = self.sim.sim.time_s
+            speeds = []
+            for i in range(n):
+                s = self.schedule.due(t_sim + i * h)
+                speeds.append(self.sim.speeds if s is None else s)
+            self.sim.step_many(speeds)
+            cost = (time.perf_counter() - t0) / n
             self.step_cost_s = 0.95 * self.step_cost_s + 0.05 * cost if self.steps else cost
-            self.steps += 1
+            self.steps += n
             if self.steps % self.publish_every == 0:
                 self.publish(self.sim.last_outputs)
             if time.monotonic() > budget_end:
@@ -164,9 +176,12 @@ class SimNode(Node):
 
     def report(self):
         budget = 1.0 / (self.rate_hz * self.rtf)
-        self.diagnose(DiagnosticStatus.OK if self.overruns == 0 else DiagnosticStatus.WARN, "timing",
+        new_overruns = self.overruns - self.reported_overruns
+        self.reported_overruns = self.overruns
+        self.diagnose(DiagnosticStatus.OK if new_overruns == 0 else DiagnosticStatus.WARN,
+                      "timing" if new_overruns == 0 else f"timing: {new_overruns} overruns in the last second",
                       {"steps": self.steps, "step_cost_s": f"{self.step_cost_s:.6f}", "step_budget_s": f"{budget:.6f}",
-                       "overruns": self.overruns, "sim_time_s": f"{self.sim.sim.time_s:.3f}",
+                       "overruns": self.overruns, "numeric_fallback_steps": self.sim.fallback_steps, "sim_time_s": f"{self.sim.sim.time_s:.3f}",
                        "setpoints_accepted": self.accepted, "setpoints_rejected": self.rejected})
 
 

@@ -8,9 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from evtol_planner.model.aircraft import Aircraft, ModelOutputs, evaluate_model
+from evtol_planner.model.bem import propeller_root_cells, station_geometry
+from evtol_planner.model.dynamics import rotor_axial_speeds_m_s
 
 from .kernel import CAREFUL_NEWTON_ITERATIONS, RESIDUAL_TOL, StepKernel, phi_vector
 
+CAREFUL_STEPS_AFTER_FAILURE = 16    # single careful steps after the fast kernel failed (a fold near)
+BATCH_STEPS = 8                     # steps per batched kernel call (step_many)
 PIECES_REFRESH_MARGIN_RAD = 0.002   # refresh the polar pieces once α comes this close to their edge
 
 
@@ -94,11 +98,14 @@ class Simulator:
         self.step_s = step_s
         self.altitude_m = altitude_m
         self._kernel = self._careful_kernel = None
+        self._batch = None
         if compiled:
             self._kernel = StepKernel(aircraft)
             self._careful_kernel = StepKernel(aircraft, CAREFUL_NEWTON_ITERATIONS)
+            self._batch = StepKernel(aircraft, batch_steps=BATCH_STEPS)
         self.fallback_steps = 0       # steps the compiled kernels did not converge: numeric
         self.retried_steps = 0        # kernel attempts that did not converge
+        self.reseeded_steps = 0       # steps a kernel flew from freshly found canonical roots
         self.reset()
 
     def reset(self):
@@ -107,6 +114,7 @@ class Simulator:
         self._phi = None              # inflow angles, the kernel's (node) order
         self._pieces = None
         self._phi_rate = 0.0
+        self._careful_steps_left = 0
         self._kernel_outputs = None   # the last accepted kernel step's outputs (ModelOutputs on demand)
         self._last_outputs: ModelOutputs = evaluate_model(self.aircraft, self.sim.state, self.speeds)
 
@@ -139,29 +147,124 @@ class Simulator:
         return np.append(out.derivative, out.power_w), out
 
     def step(self) -> None:
-        """One RK4 step of length step_s. The fast compiled kernel; if its Newton did not
-        converge, the careful one (more iterations); then the careful one from the bracketed
-        solve's angles at the step's start (a stalled section whose root vanished jumps to
-        the canonical one); only then the numeric RK4 with a bracketed solve in every stage.
-        The outputs at the step's start are ``last_outputs``."""
+        """One RK4 step of length step_s, by the first of these that converges: the fast
+        compiled kernel; the careful one (more Newton iterations); the careful one started in
+        the canonical root's scan cell at the step's start, accepted only if its Newton
+        stayed there (a stalled section whose root vanished moves to the canonical root); the
+        careful one from the bracketed solve's angles; the numeric RK4 with a bracketed solve
+        in every stage. The outputs at the step's start are ``last_outputs``."""
         if self._kernel is not None:
-            attempts = ((self._kernel, False), (self._careful_kernel, False), (self._careful_kernel, True))
+            attempts = ((self._kernel, None), (self._careful_kernel, None),
+                        (self._careful_kernel, "cells"), (self._careful_kernel, "bracketed"))
+            if self._careful_steps_left > 0:      # a fold is near: the fast kernel would fail
+                self._careful_steps_left -= 1
+                attempts = attempts[1:]
             for kernel, reseed in attempts:
-                if reseed or self._phi is None:
-                    self._rhs(np.append(self.sim.state, self.sim.energy_j))
+                cells = None
+                if reseed == "cells":
+                    cells = self._canonical_cells()
+                    if cells is None:
+                        continue
+                    self._phi = 0.5 * (cells[0] + cells[1])
+                elif reseed == "bracketed" or self._phi is None:
+                    self._rhs(np.append(self.sim.state, self.sim.energy_j))   # the canonical root
+                if reseed:
                     self._phi_rate, self._pieces = 0.0, None
-                if self._kernel_step(kernel):
+                if self._kernel_step(kernel, cells):
+                    self.reseeded_steps += reseed is not None
                     return
                 self.retried_steps += 1
+                self._careful_steps_left = CAREFUL_STEPS_AFTER_FAILURE
             self.fallback_steps += 1
         self._pieces = None
         self._phi_rate = 0.0
         self._numeric_step()
 
-    def _kernel_step(self, kernel) -> bool:
-        """The step by ``kernel``; False (state unchanged) when it did not converge."""
+    def _canonical_cells(self):
+        """(lo, hi) per station (node order): the scan cell holding the canonical BEM root at
+        the current state and speeds, or None where a station has no root on (0, π/2)."""
+        u, w, h = self.sim.state[0], self.sim.state[1], self.sim.state[5]
+        vx_front, vx_rear, vx_cruise = rotor_axial_speeds_m_s(u, w)
+        lo, hi = [], []
+        for rotor, omega, vx in ((self.aircraft.lift_rotor, self.speeds[:2], np.array([vx_front, vx_rear])),
+                                 (self.aircraft.cruise_rotor, self.speeds[2], vx_cruise)):
+            first_lo, first_hi, found, _ = propeller_root_cells(omega, vx, rotor, station_geometry(rotor))
+            if not np.all(found):
+                return None
+            lo.append(np.ravel(first_lo))
+            hi.append(np.ravel(first_hi))
+        return np.concatenate(lo), np.concatenate(hi)
+
+    def step_many(self, speeds_rad_s) -> None:
+        """len(speeds_rad_s) steps, step k flown at rotor speeds speeds_rad_s[k] (each row
+        validated as by set_rotor_speeds). The same steps as that many ``step`` calls, run
+        BATCH_STEPS at a time in one compiled call where they converge (the per-call Python
+        cost is then shared); ``last_outputs`` belong to the last step."""
+        speeds = np.asarray(speeds_rad_s, dtype=float).reshape(-1, 3)
+        limit = self.aircraft.limits.rotor_speed_max_rad_s
+        if not (np.isfinite(speeds).all() and (speeds >= 0).all() and (speeds <= limit).all()):
+            bad = next(row for row in speeds if not (np.isfinite(row).all() and (row >= 0).all() and (row <= limit).all()))
+            validate_setpoint(bad, limit)        # raises, naming the rotor and the range
+        done = 0
+        while done < len(speeds):
+            if (self._batch is not None and self._phi is not None and len(speeds) - done >= BATCH_STEPS
+                    and self._careful_steps_left == 0):
+                accepted = self._batch_steps(speeds[done:done + BATCH_STEPS])
+                done += accepted
+                if accepted:
+                    continue
+            self.speeds = speeds[done].copy()
+            self.step()
+            done += 1
+
+    def _batch_steps(self, speeds) -> int:
+        """Up to BATCH_STEPS steps in one call; returns how many converged (those are kept)."""
+        kernel = self._batch
         inputs, si, so = kernel.inputs, kernel.in_slices, kernel.out_slices
-        inputs[si["y"]] = *self.sim.state, self.sim.energy_j
+        if self._pieces is None:
+            self._pieces = kernel.pieces(self._phi)
+        y_in = inputs[si["y"]]
+        y_in[:6], y_in[6] = self.sim.state, self.sim.energy_j
+        inputs[si["phi"]] = self._phi
+        inputs[si["phi_rate"]] = self._phi_rate
+        inputs[si["omega"]] = speeds.ravel()
+        inputs[si["h"]] = self.step_s
+        if kernel.pieces_id != id(self._pieces):
+            inputs[si["pieces"]] = self._pieces
+            kernel.pieces_id = id(self._pieces)
+        out = kernel.run()
+        n = BATCH_STEPS
+        ok = (out[so["margin"]] >= 0) & (out[so["residual"]] < RESIDUAL_TOL)
+        ok &= np.isfinite(out[so["y_next"]].reshape(n, 7)).all(axis=1) & np.isfinite(out[so["phi"]].reshape(n, -1)).all(axis=1)
+        accepted = n if ok.all() else int(np.argmin(ok))
+        if accepted < n:
+            self._careful_steps_left = CAREFUL_STEPS_AFTER_FAILURE
+        if accepted == 0:
+            return 0
+        out = out.copy()
+        last = accepted - 1
+        col = lambda name, size: out[so[name]][size * last:size * (last + 1)]
+        n_phi = kernel.n_phi
+        self._phi, self._phi_rate = col("phi", n_phi), col("phi_rate", n_phi)
+        if out[so["margin"]][last] < PIECES_REFRESH_MARGIN_RAD:
+            self._pieces = None
+        y_next = col("y_next", 7)
+        self.speeds = speeds[last].copy()
+        self.sim = SimState(self.sim.time_s + accepted * self.step_s, y_next[:6], float(y_next[6]))
+        ydot = col("ydot", 7)
+        self._kernel_outputs = None
+        self._last_outputs = ModelOutputs(
+            derivative=ydot[:6], power_w=float(ydot[6]), rotor_power_w=col("power", 3),
+            rotor_thrust_n=col("thrust", 3), rotor_torque_nm=col("torque", 3),
+            alpha_rad=float(col("alpha", 1)[0]), lift_n=float(col("lift", 1)[0]), phi_rad=None)
+        return accepted
+
+    def _kernel_step(self, kernel, cells=None) -> bool:
+        """The step by ``kernel``; False (state unchanged) when it did not converge, or, with
+        ``cells``, when its start angles did not converge inside them."""
+        inputs, si, so = kernel.inputs, kernel.in_slices, kernel.out_slices
+        y_in = inputs[si["y"]]
+        y_in[:6], y_in[6] = self.sim.state, self.sim.energy_j
         inputs[si["omega"]] = self.speeds
         inputs[si["phi"]] = self._phi
         inputs[si["phi_rate"]] = self._phi_rate
@@ -175,6 +278,10 @@ class Simulator:
             out = kernel.run()
             margin = out[so["margin"]][0]
             if margin >= 0 and out[so["residual"]][0] < RESIDUAL_TOL and np.isfinite(out).all():
+                if cells is not None:
+                    start = out[so["phi_start"]]
+                    if not np.all((start >= cells[0]) & (start <= cells[1])):
+                        return False    # not the canonical root
                 out = out.copy()
                 self._kernel_outputs = out
                 self._phi, self._phi_rate = out[so["phi"]], out[so["phi_rate"]]

@@ -77,3 +77,36 @@ def test_local_spline_pieces_are_the_table_spline(default_aircraft):
     outside = pieces.margin(far, NUMPY) < 0
     assert outside.mean() > 0.5
     assert np.max(np.abs(pieces.coefficients(far, NUMPY)[0] - polar.coefficients(far, NUMPY)[0])[outside]) > 1e-3
+
+
+def test_compiled_steps_through_bem_folds(default_aircraft):
+    """Accelerating from hover with the cruise rotor at 120 rad/s, inboard cruise-rotor
+    sections pass folds of the stalling polar's BEM residual (a root pair vanishes; measured
+    near steps 78, 459, 475). The compiled path must notice (Newton does not converge), re-seed
+    on the canonical root, and continue, never falling back to numeric RK4; single steps and
+    batches fly the same. Against the bracketed numeric model: identical (≤ 1e-9) until the
+    first fold; there the numeric scan (0.016 rad cells) misses a root pair closer than a cell
+    and jumps a few steps early while the kernel follows the root until it vanishes, so after
+    2.4 s the speeds differ by a stated bound (measured 0.15 %)."""
+    ac = default_aircraft
+    omega, _, _ = hover_trim(ac)
+    speeds = np.tile([omega, omega, 120.0], (480, 1))
+    numeric = Simulator(ac, step_s=1 / 200, compiled=False)
+    single = Simulator(ac, step_s=1 / 200)
+    batched = Simulator(ac, step_s=1 / 200)
+    for k, s in enumerate(speeds):
+        numeric.set_rotor_speeds(s)
+        numeric.step()
+        single.set_rotor_speeds(s)
+        single.step()
+        if k == 74:
+            x_n = numeric.sim.state
+            assert np.all(np.abs(single.sim.state - x_n) <= 1e-9 * (np.abs(x_n) + 1e-3))
+    for k in range(0, len(speeds), 16):
+        batched.step_many(speeds[k:k + 16])
+    assert np.all(np.abs(batched.sim.state - single.sim.state) <= 1e-9 * (np.abs(single.sim.state) + 1e-3))
+    assert single.reseeded_steps >= 2 and single.fallback_steps == 0 and batched.fallback_steps == 0
+    assert abs(single.sim.time_s - 2.4) < 1e-9 and abs(batched.sim.time_s - 2.4) < 1e-9
+    x_n, x_c = numeric.sim.state, single.sim.state
+    assert x_n[0] > 7.0
+    assert abs(x_c[0] / x_n[0] - 1) < 0.002 and abs(x_c[5] - x_n[5]) < 0.01
