@@ -29,12 +29,44 @@ def ros_environment():
 
 
 class Children:
+    """The run's child processes. ``supervise`` restarts a planner or sim that died (up to
+    MAX_RESTARTS each) and returns what happened, so the run keeps going and can report it."""
+
+    MAX_RESTARTS = 3
+    RESTARTABLE = ("planner", "sim")
+
     def __init__(self):
         self.procs = {}
+        self.commands = {}
+        self.restarts = {}
+        self.started_at = time.monotonic()
 
     def start(self, name, argv, env):
+        self.commands[name] = (argv, env)
         self.procs[name] = subprocess.Popen(argv, env=env, stdout=None, stderr=None, start_new_session=True)
         return self.procs[name]
+
+    def supervise(self) -> list[str]:
+        """Events (one line each) for children that exited since the last call."""
+        events = []
+        for name, proc in list(self.procs.items()):
+            code = proc.poll()
+            if code is None:
+                continue
+            at = time.monotonic() - self.started_at
+            if name in self.RESTARTABLE and self.restarts.get(name, 0) < self.MAX_RESTARTS:
+                self.restarts[name] = self.restarts.get(name, 0) + 1
+                self.start(name, *self.commands[name])
+                events.append(f"the {name} process exited with code {code} {at:.1f} s into the run; "
+                              f"restarted it (restart {self.restarts[name]} of {self.MAX_RESTARTS})")
+            else:
+                del self.procs[name]
+                if name in self.RESTARTABLE:
+                    raise SystemExit(f"[run] error: the {name} process exited with code {code} and was "
+                                     f"restarted {self.MAX_RESTARTS} times already; giving up")
+                events.append(f"the {name} process exited with code {code} {at:.1f} s into the run; "
+                              "continuing without it")
+        return events
 
     def stop(self, name, grace_s=10.0):
         proc = self.procs.pop(name, None)
@@ -107,13 +139,27 @@ def _fly(args, children, record_dir) -> int:
     states = []
     node.create_subscription(AircraftState, "/sim/state", lambda m: states.append(m), 200)
     client = ActionClient(node, PlanTransition, "/planner/plan_transition")
-    try:
+    faults = []             # (what happened, index into states when it happened, during the flight?)
+    flying = [False]
+
+    def supervise():
+        for event in children.supervise():
+            print(f"[run] fault: {event}", flush=True)
+            faults.append((event, len(states), flying[0]))
+        return faults
+
+    def wait_for_planner():
         deadline = time.monotonic() + 60
         while not client.wait_for_server(timeout_sec=1.0):
-            _check_children(children)
+            supervise()
             if time.monotonic() > deadline:
-                print("[run] error: planner action server did not appear within 60 s", file=sys.stderr)
-                return 4
+                return False
+        return True
+
+    try:
+        if not wait_for_planner():
+            print("[run] error: planner action server did not appear within 60 s", file=sys.stderr)
+            return 4
         if record_dir is not None and not _wait_for_recorder(node, children, timeout_s=60.0):
             print("[run] error: the recorder did not subscribe to its topics within 60 s", file=sys.stderr)
             return 4
@@ -127,17 +173,37 @@ def _fly(args, children, record_dir) -> int:
                 print(f"[run] solving: iteration {f.iteration}, E = {f.objective / 1e6:.3f} MJ, "
                       f"infeasibility {f.constraint_violation:.1e}, {f.elapsed_s:.1f} s", flush=True)
 
-        future = client.send_goal_async(goal, feedback_callback=feedback)
-        rclpy.spin_until_future_complete(node, future)
-        handle = future.result()
-        if not handle.accepted:
-            print("[run] error: goal rejected by the planner", file=sys.stderr)
-            return 4
-        result_future = handle.get_result_async()
-        while not result_future.done():
-            rclpy.spin_once(node, timeout_sec=0.5)
-            _check_children(children)
-        result = result_future.result().result
+        result = None
+        while result is None:
+            # a restarted planner can look present in the graph before it serves (the dead one
+            # lingers in discovery): resend until a server answers
+            for _ in range(12):
+                future = client.send_goal_async(goal, feedback_callback=feedback)
+                rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+                if future.done():
+                    break
+                supervise()
+            else:
+                print("[run] error: the planner did not answer the goal within 120 s", file=sys.stderr)
+                return 4
+            handle = future.result()
+            if not handle.accepted:
+                print("[run] error: goal rejected by the planner", file=sys.stderr)
+                return 4
+            result_future = handle.get_result_async()
+            planner_restarts = children.restarts.get("planner", 0)
+            while not result_future.done():
+                rclpy.spin_once(node, timeout_sec=0.5)
+                supervise()
+                if children.restarts.get("planner", 0) != planner_restarts:
+                    break           # the planner died mid-solve: ask the new one again
+            if result_future.done():
+                result = result_future.result().result
+            else:
+                print("[run] the planner was restarted during the solve; sending the goal again", flush=True)
+                if not wait_for_planner():
+                    print("[run] error: the restarted planner did not come up within 60 s", file=sys.stderr)
+                    return 4
         print(f"[run] plan: {result.message}", flush=True)
         if not result.success:
             return 3
@@ -145,15 +211,26 @@ def _fly(args, children, record_dir) -> int:
         fly_s = plan.duration_s if args.fly_seconds <= 0 else min(args.fly_seconds, plan.duration_s)
         wall_s = fly_s / args.real_time_factor + 2.0
         print(f"[run] flying {fly_s:.1f} s of plan time ({wall_s:.0f} s wall) ...", flush=True)
+        flight_start = len(states)
+        flying[0] = True
         end = time.monotonic() + wall_s
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.1)
-            _check_children(children)
-        flown = [s for s in states if s.time_s <= fly_s + 1e-6]
+            supervise()
+        # the summary covers the flight up to the first fault during it (a restarted sim
+        # starts over from hover; a restarted planner no longer streams this plan)
+        cut = min([i for _, i, in_flight in faults if in_flight], default=len(states))
+        flown = [s for s in states[flight_start:cut] if s.time_s <= fly_s + 1e-6]
         if not flown:
             print("[run] error: no /sim/state received", file=sys.stderr)
             return 5
         _summary(plan, flown, fly_s)
+        if faults:
+            print(f"[run] {len(faults)} fault(s) during the run (the summary stops at the first in flight):")
+            for event, _, _ in faults:
+                print(f"[run]   {event}")
+            print(f"[run]   /sim/state messages after the last fault: {len(states) - faults[-1][1]}")
+            return 6
         return 0
     finally:
         node.destroy_node()
@@ -173,15 +250,10 @@ def _wait_for_recorder(node, children, timeout_s) -> bool:
         if not missing:
             time.sleep(0.3)      # let the publishers' side of discovery catch up as well
             return True
-        _check_children(children)
+        for event in children.supervise():
+            print(f"[run] fault: {event}", flush=True)
         time.sleep(0.1)
     return False
-
-
-def _check_children(children):
-    for name, proc in children.procs.items():
-        if proc.poll() is not None:
-            raise SystemExit(f"[run] error: the {name} process exited with code {proc.returncode}")
 
 
 def _summary(plan, flown, fly_s):

@@ -176,9 +176,12 @@ def build_node_function(aircraft: Aircraft, polar_data=False, polar_pieces=False
     extra = [data] if polar_data else [pieces] if polar_pieces else []
     outputs = [ca.vertcat(*xdot), ca.vertcat(*powers), ca.vertcat(*residuals), extras["alpha_rad"],
                extras["lift_n"], ca.vertcat(*thrusts), ca.vertcat(*torques), total_power_w(aircraft, forces)]
-    # the residual and the loads each rebuild the section state (sin φ, the loss factor, …):
-    # common-subexpression elimination shares them (4 sin, 2 acos per station instead of 8, 4)
-    outputs = ca.cse(outputs)
+    if polar_pieces:
+        # the residual and the loads each rebuild the section state (sin φ, the loss factor,
+        # …): common-subexpression elimination shares them in the simulator's kernel (1 sin,
+        # 2 acos per station instead of 8, 4). (Not for the optimizer: its derivative
+        # functions built from the eliminated graph made IPOPT take 4× the iterations.)
+        outputs = ca.cse(outputs)
     return ca.Function("node", [x, omega, phi, p] + extra, outputs,
                        ["state", "omega", "phi", "p"] + (["polar"] if polar_data else ["pieces"] if polar_pieces else []),
                        ["xdot", "power", "residual", "alpha", "lift", "thrust", "torque", "total_power"])
