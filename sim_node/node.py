@@ -8,6 +8,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from evtol_planner.ros_main import run_node
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from std_srvs.srv import Trigger
@@ -45,7 +46,10 @@ class SimNode(Node):
         self.rotor_pub = self.create_publisher(RotorTelemetry, "/sim/rotors", 100)
         self.odom_pub = self.create_publisher(Odometry, "/sim/odom", 100)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 50)
-        self.create_subscription(RotorSpeedSetpoint, "/planner/rotor_setpoints", self.on_setpoint, 100)
+        # KEEP_ALL: a burst of setpoints is queued, never overwritten unseen
+        self.create_subscription(RotorSpeedSetpoint, "/planner/rotor_setpoints", self.on_setpoint,
+                                 QoSProfile(depth=100, history=HistoryPolicy.KEEP_ALL,
+                                            reliability=ReliabilityPolicy.RELIABLE))
         self.create_service(Trigger, "/sim/reset", self.on_reset)
         self.schedule = SetpointSchedule()
         self.last_setpoint_wall = None

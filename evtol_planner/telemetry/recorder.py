@@ -226,7 +226,7 @@ def main(argv=None):
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     argv = sys.argv[1:] if argv is None else argv      # evtol-recorder [FOLDER [NAME]]
     folder = Path(argv[0]) if argv else new_recording_dir("recordings", "recording")
@@ -241,7 +241,9 @@ def main(argv=None):
         msg_type = message_class(type_name)
         bag.add_topic(topic, type_name)
         latched = topic == "/planner/plan"
+        # KEEP_ALL: a burst faster than this process drains it is queued, not overwritten
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST if latched else HistoryPolicy.KEEP_ALL,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
         def callback(data, topic=topic):
