@@ -1,0 +1,66 @@
+"""20 plan requests in a row through the action (issue 7, load): all succeed, the planner
+process's memory stays within a stated bound, and warm starts make later solves faster."""
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+BIN = Path(sys.executable).parent
+CONFIG = Path(__file__).parents[1] / "evtol_planner" / "configs" / "lift_plus_cruise_paper_code.yaml"
+RSS_GROWTH_BOUND_MB = 100.0     # over 20 requests, after the first (which builds the problem)
+
+
+def _rss_mb(pid):
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    raise RuntimeError("no VmRSS")
+
+
+def test_twenty_requests_succeed_memory_bounded_and_warm_starts_pay(tmp_path):
+    import rclpy
+    from action_msgs.msg import GoalStatus
+    from rclpy.action import ActionClient
+
+    from evtol_msgs.action import PlanTransition as A
+
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    log = open(tmp_path / "planner.log", "w")
+    proc = subprocess.Popen([str(BIN / "evtol-planner-node"), "--ros-args", "-p", f"config:={CONFIG}",
+                             "-p", "default_intervals:=20"], stdout=log, stderr=subprocess.STDOUT)
+    rclpy.init()
+    node = rclpy.create_node("load_client")
+    action = ActionClient(node, A, "/planner/plan_transition")
+    try:
+        assert action.wait_for_server(timeout_sec=60)
+        times, rss, iterations = [], [], []
+        for k in range(20):
+            goal = A.Goal(final_speed_m_s=45.0 + 0.1 * (k % 5))     # five targets, revisited
+            t0 = time.monotonic()
+            sent = action.send_goal_async(goal)
+            rclpy.spin_until_future_complete(node, sent, timeout_sec=30)
+            assert sent.done() and sent.result().accepted
+            result = sent.result().get_result_async()
+            rclpy.spin_until_future_complete(node, result, timeout_sec=300)
+            assert result.done(), f"request {k} did not finish"
+            res = result.result()
+            assert res.status == GoalStatus.STATUS_SUCCEEDED and res.result.success, res.result.message
+            times.append(time.monotonic() - t0)
+            rss.append(_rss_mb(proc.pid))
+            iterations.append(res.result.message)
+        growth = max(rss[1:]) - rss[0]
+        print("solve wall times (s):", [round(t, 2) for t in times])
+        print("planner RSS (MB):", [round(r) for r in rss], f"growth after the first {growth:.1f} MB")
+        print("results:", iterations[0], "…", iterations[-1])
+        assert growth < RSS_GROWTH_BOUND_MB           # measured 59 MB: the warm-start caches of 5 targets
+        assert rss[-1] - rss[9] < 10.0                # and flat once they exist (measured 3 MB): no leak
+        later = sorted(times[10:])[5]                  # median of the last ten
+        assert later < 0.7 * times[0], (times[0], later)
+        assert proc.poll() is None
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        proc.terminate()
+        proc.wait(20)
+        log.close()
