@@ -160,6 +160,11 @@ def _fly(args, children, record_dir) -> int:
         if not wait_for_planner():
             print("[run] error: planner action server did not appear within 60 s", file=sys.stderr)
             return 4
+        # the sim builds (on a fresh machine: compiles) its kernels before it subscribes; a plan
+        # streamed before that would be flown from its middle, so wait for it
+        if not _wait_for_subscriber(node, children, "/planner/rotor_setpoints", "sim", timeout_s=300.0):
+            print("[run] error: the sim did not subscribe to /planner/rotor_setpoints within 300 s", file=sys.stderr)
+            return 4
         if record_dir is not None and not _wait_for_recorder(node, children, timeout_s=60.0):
             print("[run] error: the recorder did not subscribe to its topics within 60 s", file=sys.stderr)
             return 4
@@ -235,6 +240,17 @@ def _fly(args, children, record_dir) -> int:
     finally:
         node.destroy_node()
         rclpy.shutdown()
+
+
+def _wait_for_subscriber(node, children, topic, node_name, timeout_s) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if any(info.node_name == node_name for info in node.get_subscriptions_info_by_topic(topic)):
+            return True
+        for event in children.supervise():
+            print(f"[run] fault: {event}", flush=True)
+        time.sleep(0.1)
+    return False
 
 
 def _wait_for_recorder(node, children, timeout_s) -> bool:
