@@ -21,26 +21,22 @@ import numpy as np
 
 from evtol_planner.model.airfoil import PIECE_ROWS, TablePolar
 from evtol_planner.ocp.compiled import compiled_library
-from evtol_planner.ocp.problem import BEM_SLOPE_MIN, build_node_function, rotor_groups
+from evtol_planner.ocp.problem import build_node_function, rotor_groups
 
 NEWTON_ITERATIONS = (2, 1, 1, 1)   # per stage; stage 1 starts from the last step's end at new Ω
 CAREFUL_NEWTON_ITERATIONS = 4   # the retry of a step the fast kernel did not converge
 RESIDUAL_TOL = 1e-8          # normalized BEM residual (see build_node_function)
-# |dR/dΦ| (normalized) at least this at every station, as the optimizer requires: near a fold
-# (a double root about to vanish) the bracketed scan's canonical root is another one
-SLOPE_MIN = BEM_SLOPE_MIN
 PHI_LIMIT = 0.5 * np.pi - 1e-6
 STEP_INPUTS = ("y", "omega", "phi", "phi_rate", "h", "pieces")
 STEP_OUTPUTS = ("y_next", "phi", "residual", "ydot", "power", "thrust", "torque", "alpha", "lift", "margin",
-                "phi_rate", "phi_start", "slope")
+                "phi_rate", "phi_start")
 
 
 def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Function:
     """(y = [state (6), energy], Ω (3), Φ warm start, dΦ/dt estimate, h, polar pieces) →
     (y_next, Φ, max |residual|, ẏ, rotor power (3), thrust (3), torque (3), α, L, piece margin,
-    dΦ/dt over this step, Φ at the step's start, smallest |dR/dΦ|), ẏ…L at the step's start; the
-    margin is the smallest distance of any evaluated α inside its pieces (< 0: the pieces are
-    stale)."""
+    dΦ/dt over this step, Φ at the step's start), ẏ…L at the step's start; the margin is the
+    smallest distance of any evaluated α inside its pieces (< 0: the pieces are stale)."""
     node = build_node_function(aircraft, polar_pieces=True)
     n_phi = node.size1_in(2)
     p = ca.DM([aircraft.mass_kg, aircraft.lift_rotor.radius_m, aircraft.cruise_rotor.radius_m])
@@ -50,8 +46,7 @@ def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Fun
     slope = ca.diag(ca.jacobian(residual, phi))      # stations are independent: R'(φ) is diagonal
     slope = ca.if_else(ca.fabs(slope) < 1e-12, 1e-12, slope)
     newton = ca.Function("sim_newton", [x, om, phi, pieces],
-                         ca.cse([ca.fmin(ca.fmax(phi - residual / slope, -PHI_LIMIT), PHI_LIMIT),
-                                 ca.mmin(ca.fabs(slope))]))
+                         [ca.cse(ca.fmin(ca.fmax(phi - residual / slope, -PHI_LIMIT), PHI_LIMIT))])
     model = ca.Function("sim_model", [x, om, phi, pieces],
                         [ca.vertcat(xdot, total), ca.mmax(ca.fabs(residual)), power, thrust, torque, alpha, lift])
     margin = ca.Function("sim_margin", [phi, pieces], [_piece_margin(aircraft, phi, pieces, n_phi)])
@@ -62,14 +57,11 @@ def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Fun
 
     iterations = (newton_iterations,) * 4 if isinstance(newton_iterations, int) else tuple(newton_iterations)
 
-    slopes = []
-
     def stage(y_stage, phi_start, index):
         phi_k = phi_start
         for _ in range(iterations[index]):
             margins.append(margin(phi_k, pc))
-            phi_k, slope_k = newton(y_stage[:6], omega, phi_k, pc)
-        slopes.append(slope_k)       # at the last iterate, next to the root
+            phi_k = newton(y_stage[:6], omega, phi_k, pc)
         margins.append(margin(phi_k, pc))
         return (phi_k, *model(y_stage[:6], omega, phi_k, pc))
 
@@ -84,15 +76,13 @@ def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Fun
     smallest = margins[0]
     for m in margins[1:]:
         smallest = ca.fmin(smallest, m)
-    flattest = ca.fmin(ca.fmin(slopes[0], slopes[1]), ca.fmin(slopes[2], slopes[3]))
     return ca.Function("sim_step", [y, omega, phi0, rate, h, pc],
-                       [y_next, phi4, worst, k1, power, thrust, torque, alpha, lift, smallest, (phi4 - phi1) / h, phi1,
-                        flattest])
+                       [y_next, phi4, worst, k1, power, thrust, torque, alpha, lift, smallest, (phi4 - phi1) / h, phi1])
 
 
 BATCH_INPUTS = ("y", "phi", "phi_rate", "omega", "h", "pieces")
 BATCH_OUTPUTS = ("y_next", "phi", "phi_rate", "residual", "margin", "ydot", "power", "thrust", "torque",
-                 "alpha", "lift", "slope")
+                 "alpha", "lift")
 
 
 def build_batch_function(step: ca.Function, steps: int) -> ca.Function:
@@ -100,11 +90,10 @@ def build_batch_function(step: ca.Function, steps: int) -> ca.Function:
     given per step (3 × steps); every output has one column per step, so the caller can accept
     the steps up to the first that did not converge."""
     y, omega, phi, rate, h, pc = (ca.MX.sym(n, step.size_in(i)) for i, n in enumerate(STEP_INPUTS))
-    y_next, phi_next, residual, ydot, power, thrust, torque, alpha, lift, margin, rate_next, _, slope = step(
+    y_next, phi_next, residual, ydot, power, thrust, torque, alpha, lift, margin, rate_next, _ = step(
         y, omega, phi, rate, h, pc)
     reordered = ca.Function("sim_step_reordered", [y, phi, rate, omega, h, pc],
-                            [y_next, phi_next, rate_next, residual, margin, ydot, power, thrust, torque, alpha, lift,
-                             slope])
+                            [y_next, phi_next, rate_next, residual, margin, ydot, power, thrust, torque, alpha, lift])
     batch = reordered.mapaccum("sim_batch_loop", steps, 3)
     y0, phi0, rate0, h1, pc1 = (ca.MX.sym(n, step.size_in(STEP_INPUTS.index(n))) for n in ("y", "phi", "phi_rate", "h", "pieces"))
     omegas = ca.MX.sym("omega", 3, steps)
@@ -127,13 +116,9 @@ def _piece_margin(aircraft, phi, pieces, n_phi):
     return smallest
 
 
-def polar_pieces(aircraft, phi: np.ndarray) -> np.ndarray:
-    """The kernel's pieces input (PIECE_ROWS·nΦ) for inflow angles Φ (node order)."""
-    return _PieceSource(aircraft, len(phi))(phi)
-
-
 class _PieceSource:
-    """``polar_pieces`` with the table-polar station groups looked up once."""
+    """The kernel's pieces input (PIECE_ROWS·nΦ) for inflow angles Φ (node order), with the
+    table-polar station groups looked up once."""
 
     def __init__(self, aircraft, n_phi):
         self.n_phi = n_phi
@@ -156,7 +141,6 @@ class StepKernel:
 
     def __init__(self, aircraft, newton_iterations=NEWTON_ITERATIONS, batch_steps=None):
         step = build_step_function(aircraft, newton_iterations)
-        self.batch_steps = batch_steps
         fn = step if batch_steps is None else build_batch_function(step, batch_steps)
         names_in, names_out = (STEP_INPUTS, STEP_OUTPUTS) if batch_steps is None else (BATCH_INPUTS, BATCH_OUTPUTS)
         self.function = fn

@@ -18,6 +18,16 @@ BATCH_STEPS = 8                     # steps per batched kernel call (step_many)
 PIECES_REFRESH_MARGIN_RAD = 0.002   # refresh the polar pieces once α comes this close to their edge
 
 
+def _model_outputs(out, slices, column=0) -> ModelOutputs:
+    """ModelOutputs of one step (``column`` of a batch) from a kernel's output buffer."""
+    def part(name, size):
+        return out[slices[name]][size * column:size * (column + 1)]
+    ydot = part("ydot", 7)
+    return ModelOutputs(derivative=ydot[:6], power_w=float(ydot[6]), rotor_power_w=part("power", 3),
+                        rotor_thrust_n=part("thrust", 3), rotor_torque_nm=part("torque", 3),
+                        alpha_rad=float(part("alpha", 1)[0]), lift_n=float(part("lift", 1)[0]), phi_rad=None)
+
+
 class SetpointError(ValueError):
     pass
 
@@ -122,12 +132,7 @@ class Simulator:
     def last_outputs(self) -> ModelOutputs:
         """Model outputs at the start of the last step (ẋ, powers, loads, α, lift)."""
         if self._kernel_outputs is not None:
-            out, sl = self._kernel_outputs, self._kernel.out_slices
-            ydot = out[sl["ydot"]]
-            self._last_outputs = ModelOutputs(
-                derivative=ydot[:6], power_w=float(ydot[6]), rotor_power_w=out[sl["power"]],
-                rotor_thrust_n=out[sl["thrust"]], rotor_torque_nm=out[sl["torque"]],
-                alpha_rad=float(out[sl["alpha"]][0]), lift_n=float(out[sl["lift"]][0]), phi_rad=None)
+            self._last_outputs = _model_outputs(self._kernel_outputs, self._kernel.out_slices)
             self._kernel_outputs = None
         return self._last_outputs
 
@@ -202,9 +207,9 @@ class Simulator:
         cost is then shared); ``last_outputs`` belong to the last step."""
         speeds = np.asarray(speeds_rad_s, dtype=float).reshape(-1, 3)
         limit = self.aircraft.limits.rotor_speed_max_rad_s
-        if not (np.isfinite(speeds).all() and (speeds >= 0).all() and (speeds <= limit).all()):
-            bad = next(row for row in speeds if not (np.isfinite(row).all() and (row >= 0).all() and (row <= limit).all()))
-            validate_setpoint(bad, limit)        # raises, naming the rotor and the range
+        bad = ~(np.isfinite(speeds) & (speeds >= 0) & (speeds <= limit)).all(axis=1)
+        if bad.any():
+            validate_setpoint(speeds[np.argmax(bad)], limit)    # raises, naming the rotor and the range
         done = 0
         while done < len(speeds):
             if (self._batch is not None and self._phi is not None and len(speeds) - done >= BATCH_STEPS
@@ -219,19 +224,9 @@ class Simulator:
 
     def _batch_steps(self, speeds) -> int:
         """Up to BATCH_STEPS steps in one call; returns how many converged (those are kept)."""
-        kernel = self._batch
-        inputs, si, so = kernel.inputs, kernel.in_slices, kernel.out_slices
-        if self._pieces is None:
-            self._pieces = kernel.pieces(self._phi)
-        y_in = inputs[si["y"]]
-        y_in[:6], y_in[6] = self.sim.state, self.sim.energy_j
-        inputs[si["phi"]] = self._phi
-        inputs[si["phi_rate"]] = self._phi_rate
-        inputs[si["omega"]] = speeds.ravel()
-        inputs[si["h"]] = self.step_s
-        if kernel.pieces_id != id(self._pieces):
-            inputs[si["pieces"]] = self._pieces
-            kernel.pieces_id = id(self._pieces)
+        kernel, so = self._batch, self._batch.out_slices
+        self._load_inputs(kernel, speeds.ravel())
+        self._load_pieces(kernel)
         out = kernel.run()
         n = BATCH_STEPS
         ok = (out[so["margin"]] >= 0) & (out[so["residual"]] < RESIDUAL_TOL)
@@ -244,37 +239,23 @@ class Simulator:
         out = out.copy()
         last = accepted - 1
         col = lambda name, size: out[so[name]][size * last:size * (last + 1)]
-        n_phi = kernel.n_phi
-        self._phi, self._phi_rate = col("phi", n_phi), col("phi_rate", n_phi)
+        self._phi, self._phi_rate = col("phi", kernel.n_phi), col("phi_rate", kernel.n_phi)
         if out[so["margin"]][last] < PIECES_REFRESH_MARGIN_RAD:
             self._pieces = None
         y_next = col("y_next", 7)
         self.speeds = speeds[last].copy()
         self.sim = SimState(self.sim.time_s + accepted * self.step_s, y_next[:6], float(y_next[6]))
-        ydot = col("ydot", 7)
         self._kernel_outputs = None
-        self._last_outputs = ModelOutputs(
-            derivative=ydot[:6], power_w=float(ydot[6]), rotor_power_w=col("power", 3),
-            rotor_thrust_n=col("thrust", 3), rotor_torque_nm=col("torque", 3),
-            alpha_rad=float(col("alpha", 1)[0]), lift_n=float(col("lift", 1)[0]), phi_rad=None)
+        self._last_outputs = _model_outputs(out, so, last)
         return accepted
 
     def _kernel_step(self, kernel, cells=None) -> bool:
         """The step by ``kernel``; False (state unchanged) when it did not converge, or, with
         ``cells``, when its start angles did not converge inside them."""
         inputs, si, so = kernel.inputs, kernel.in_slices, kernel.out_slices
-        y_in = inputs[si["y"]]
-        y_in[:6], y_in[6] = self.sim.state, self.sim.energy_j
-        inputs[si["omega"]] = self.speeds
-        inputs[si["phi"]] = self._phi
-        inputs[si["phi_rate"]] = self._phi_rate
-        inputs[si["h"]] = self.step_s
+        self._load_inputs(kernel, self.speeds)
         for _ in range(2):      # a second try with the pieces where the first one ended
-            if self._pieces is None:
-                self._pieces = kernel.pieces(inputs[si["phi"]])
-            if kernel.pieces_id != id(self._pieces):        # the buffer holds them already
-                inputs[si["pieces"]] = self._pieces
-                kernel.pieces_id = id(self._pieces)
+            self._load_pieces(kernel)
             out = kernel.run()
             margin = out[so["margin"]][0]
             if margin >= 0 and out[so["residual"]][0] < RESIDUAL_TOL and np.isfinite(out).all():
@@ -295,6 +276,25 @@ class Simulator:
                 return False        # Newton, not the pieces
             inputs[si["phi"]] = out[so["phi"]]
         return False
+
+    def _load_inputs(self, kernel, omega):
+        """State, rotor speeds (one step's or a batch's), angles, dΦ/dt and h into ``kernel``."""
+        inputs, si = kernel.inputs, kernel.in_slices
+        y_in = inputs[si["y"]]
+        y_in[:6], y_in[6] = self.sim.state, self.sim.energy_j
+        inputs[si["omega"]] = omega
+        inputs[si["phi"]] = self._phi
+        inputs[si["phi_rate"]] = self._phi_rate
+        inputs[si["h"]] = self.step_s
+
+    def _load_pieces(self, kernel):
+        """The polar pieces for the angles in ``kernel``'s input, computed when stale and
+        copied only when the buffer does not hold them already."""
+        if self._pieces is None:
+            self._pieces = kernel.pieces(kernel.inputs[kernel.in_slices["phi"]])
+        if kernel.pieces_id != id(self._pieces):
+            kernel.inputs[kernel.in_slices["pieces"]] = self._pieces
+            kernel.pieces_id = id(self._pieces)
 
     def _numeric_step(self):
         h = self.step_s
