@@ -162,10 +162,10 @@ def _fly(args, children, record_dir) -> int:
             return 4
         # the sim builds (on a fresh machine: compiles) its kernels before it subscribes; a plan
         # streamed before that would be flown from its middle, so wait for it
-        if not _wait_for_subscriber(node, children, "/planner/rotor_setpoints", "sim", timeout_s=300.0):
+        if not _wait_for_subscribers(node, supervise, ["/planner/rotor_setpoints"], "sim", timeout_s=300.0):
             print("[run] error: the sim did not subscribe to /planner/rotor_setpoints within 300 s", file=sys.stderr)
             return 4
-        if record_dir is not None and not _wait_for_recorder(node, children, timeout_s=60.0):
+        if record_dir is not None and not _wait_for_recorder(node, supervise, timeout_s=60.0):
             print("[run] error: the recorder did not subscribe to its topics within 60 s", file=sys.stderr)
             return 4
         goal = PlanTransition.Goal(final_speed_m_s=float(args.final_speed_m_s), execute=True)
@@ -242,34 +242,28 @@ def _fly(args, children, record_dir) -> int:
         rclpy.shutdown()
 
 
-def _wait_for_subscriber(node, children, topic, node_name, timeout_s) -> bool:
+def _wait_for_subscribers(node, supervise, topics, node_name, timeout_s) -> bool:
+    """Waits until the graph shows ``node_name`` subscribed to every topic in ``topics``,
+    supervising the children meanwhile."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        if any(info.node_name == node_name for info in node.get_subscriptions_info_by_topic(topic)):
+        if all(any(info.node_name == node_name for info in node.get_subscriptions_info_by_topic(topic))
+               for topic in topics):
             return True
-        for event in children.supervise():
-            print(f"[run] fault: {event}", flush=True)
+        supervise()
         time.sleep(0.1)
     return False
 
 
-def _wait_for_recorder(node, children, timeout_s) -> bool:
-    """Waits until the graph shows the recorder subscribed to every recorded topic, so that
-    nothing published from the goal on (solver feedback included) is missed."""
+def _wait_for_recorder(node, supervise, timeout_s) -> bool:
+    """The recorder subscribed to every recorded topic, so that nothing published from the
+    goal on (solver feedback included) is missed."""
     from .telemetry.recorder import RECORDER_NODE_NAME, TOPICS
 
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        missing = [topic for topic, _ in TOPICS
-                   if not any(info.node_name == RECORDER_NODE_NAME
-                              for info in node.get_subscriptions_info_by_topic(topic))]
-        if not missing:
-            time.sleep(0.3)      # let the publishers' side of discovery catch up as well
-            return True
-        for event in children.supervise():
-            print(f"[run] fault: {event}", flush=True)
-        time.sleep(0.1)
-    return False
+    if not _wait_for_subscribers(node, supervise, [topic for topic, _ in TOPICS], RECORDER_NODE_NAME, timeout_s):
+        return False
+    time.sleep(0.3)      # let the publishers' side of discovery catch up as well
+    return True
 
 
 def _summary(plan, flown, fly_s):
