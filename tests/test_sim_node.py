@@ -42,7 +42,7 @@ def peer(tmp_path):
     node.create_subscription(RotorTelemetry, "/sim/rotors", lambda m: got["rotors"].append(m), 1000)
     # a history as deep as the burst: the writer never blocks and never drops before delivery
     pub = node.create_publisher(RotorSpeedSetpoint, "/planner/rotor_setpoints",
-                                QoSProfile(depth=10_001, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE))
+                                QoSProfile(depth=100_001, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE))
     assert _spin_for(node, 60, lambda: pub.get_subscription_count() > 0), "sim node did not come up"
     yield node, pub, got, sim, tmp_path
     node.destroy_node()
@@ -108,11 +108,11 @@ def test_setpoint_stream_stop_is_reported_held_and_resumed(peer):
 
 
 def test_burst_of_setpoints_all_taken_and_recorded(peer):
-    """A burst of 10^4 on-arrival setpoints as fast as this process can publish: the sim
+    """A burst of 10^5 on-arrival setpoints as fast as this process can publish: the sim
     accepts every one and keeps its step budget (sim time keeps up with the wall clock, the
     average step within budget); the recorder loses none (counts read back by rosbags, an
-    independent reader). (10^5 is the issue's figure: it takes ~200 s here, the rclpy
-    executor costing ~2 ms per callback in the sim node, so the suite uses 10^4.)"""
+    independent reader). Both drain their queues in one executor turn (ros_main.take_queued):
+    one callback per message made the sim take ~500 setpoints/s."""
     from evtol_planner.telemetry.recorder import RECORDER_NODE_NAME
     node, pub, got, sim, tmp = peer
     folder = tmp / "burst"
@@ -126,7 +126,7 @@ def test_burst_of_setpoints_all_taken_and_recorded(peer):
         _spin_for(node, 1.0)
         start_state = got["state"][-1]
         wall0 = time.monotonic()
-        burst = 10_000
+        burst = 100_000
         msg = _hover()
         from rclpy._rclpy_pybind11 import RCLError
         blocked = 0
@@ -154,7 +154,7 @@ def test_burst_of_setpoints_all_taken_and_recorded(peer):
               f"timing reports {timing[-1]}")
         assert accepted() == burst + 1
         assert int(timing[-1]["setpoints_rejected"]) == 0
-        # a tick that ran > 50 ms re-anchors (an "overrun"): measured 1–3 under this burst, while
+        # a tick that ran > 50 ms re-anchors (an "overrun"): measured 1 under this burst, while
         # sim time still kept within 1 % of the wall clock (asserted next)
         assert int(timing[-1]["overruns"]) <= 10
         assert float(timing[-1]["step_cost_s"]) < float(timing[-1]["step_budget_s"])

@@ -30,6 +30,7 @@ TOPICS = [
 ]
 ACTION_PARTS = {"Goal": 0, "Result": 1, "Feedback": 2}
 FLUSH_PERIOD_S = 0.5     # at most this much data is lost when the recorder is SIGKILLed
+DRAIN_MAX = 1000         # messages of one topic written per executor turn (ros_main.take_queued)
 RECORDER_NODE_NAME = "recorder"
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
               "int64", "uint64", "string", "wstring"}
@@ -228,6 +229,8 @@ def main(argv=None):
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+    from ..ros_main import take_queued
+
     argv = sys.argv[1:] if argv is None else argv      # evtol-recorder [FOLDER [NAME]]
     folder = Path(argv[0]) if argv else new_recording_dir("recordings", "recording")
     folder.mkdir(parents=True, exist_ok=True)
@@ -237,6 +240,7 @@ def main(argv=None):
         signal.signal(sig, lambda *_: stop.set())
     rclpy.init(args=None, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = Node(RECORDER_NODE_NAME)
+    subscriptions = {}
     for topic, type_name in TOPICS:
         msg_type = message_class(type_name)
         bag.add_topic(topic, type_name)
@@ -247,9 +251,12 @@ def main(argv=None):
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
         def callback(data, topic=topic):
+            # this message and the ones queued behind it, in one executor turn (take_queued)
             bag.write(topic, data, node.get_clock().now().nanoseconds)
+            for queued in take_queued(subscriptions[topic], DRAIN_MAX):
+                bag.write(topic, queued, node.get_clock().now().nanoseconds)
 
-        node.create_subscription(msg_type, topic, callback, qos, raw=True)
+        subscriptions[topic] = node.create_subscription(msg_type, topic, callback, qos, raw=True)
     try:
         next_flush = time.monotonic() + FLUSH_PERIOD_S
         while not stop.is_set() and rclpy.ok():
