@@ -153,13 +153,12 @@ from hypothesis import assume, given, settings, strategies as st  # noqa: E402
 def test_bem_converges_in_its_bracket_over_the_envelope(paper_aircraft, default_aircraft, omega, axial, which, cfg):
     """For any rotor speed 0–400 rad/s and axial inflow −15…80 m/s (descent to beyond cruise),
     on both shipped aircraft: φ lies in the bracket (−π/2, π/2) and is a root of R (sign change
-    or |R| at rounding level), and thrust, torque, power are finite. When a root exists on
-    (0, π/2) it is the smallest one (canonical). Excluded (found by this test, open): a
-    stopped or barely turning rotor (Ω < 5 rad/s) in descent, whose inboard stations have no
-    root in (−π/2, π/2) (reverse-flow states need the brackets beyond ±π/2)."""
-    assume(omega >= 5.0 or axial >= 0.0)
-    from evtol_planner.model.bem import (PHI_EPS, inflow_residual, propeller_root_cells, solve_inflow_angle,
-                                         station_geometry)
+    or |R| at rounding level) wherever momentum theory has a solution, and thrust, torque, power
+    are finite. When a root exists on (0, π/2) it is the smallest one (canonical). A stopped or
+    barely turning rotor in descent has inboard stations with no root at all (found by this
+    test): there φ is the flow angle without induction."""
+    from evtol_planner.model.bem import (PHI_EPS, geometric_inflow_angle, inflow_residual, momentum_solution_exists,
+                                         propeller_root_cells, solve_inflow_angle, station_geometry)
     ac = default_aircraft if cfg == "default" else paper_aircraft
     rotor = ac.lift_rotor if which == "lift" else ac.cruise_rotor
     geom = station_geometry(rotor)
@@ -168,9 +167,36 @@ def test_bem_converges_in_its_bracket_over_the_envelope(paper_aircraft, default_
     r = lambda x: inflow_residual(x, omega, axial, rotor, geom)
     scale = omega * geom.r + abs(axial) + 1.0
     at_root = (np.abs(r(phi)) <= 1e-8 * scale) | (np.sign(r(phi - 1e-9)) * np.sign(r(phi + 1e-9)) <= 0)
-    assert np.all(at_root)
+    exists = momentum_solution_exists(omega, axial, rotor, geom)
+    assert np.all(at_root | ~exists)
+    assert np.all(exists | (np.isclose(phi, geometric_inflow_angle(omega, axial, geom)) & (axial < 0)))
     lo, hi, found, _ = propeller_root_cells(omega, axial, rotor, geom)
     assert np.all(~found | ((phi >= lo - 1e-12) & (phi <= hi + 1e-12)))
     loads = rotor_loads(rotor, omega, axial, float(density_kg_m3(100.0)))
     assert np.isfinite(loads.thrust_n) and np.isfinite(loads.torque_nm) and np.isfinite(loads.power_w)
     assert PHI_EPS > 0
+
+
+def test_stopped_rotor_in_deep_descent_acts_as_stalled_plates(default_aircraft):
+    """A stopped lift rotor descending at 10 m/s (flow from below): the inboard stations have
+    no momentum solution, and their loads are the blade elements' alone at the flow angle
+    φ₀ = atan2(V_x, V_θ), computed here by hand from the polar: dT = ½ρ(V_x² + V_θ²) B c
+    (C_l cos φ₀ − C_d sin φ₀). The rotor is pushed up (thrust > 0), like a plate in the
+    upflow, and takes no shaft power (Ω = 0)."""
+    from evtol_planner.model.backend import NUMPY
+    from evtol_planner.model.bem import SPEED_FLOOR_RAD_S, momentum_solution_exists, station_geometry
+    rotor, rho, vx = default_aircraft.lift_rotor, 1.2, -10.0
+    geom = station_geometry(rotor)
+    exists = momentum_solution_exists(0.0, vx, rotor, geom)
+    assert 0 < np.count_nonzero(~exists) < len(exists)
+    loads = rotor_loads(rotor, 0.0, vx, rho)
+    vt = 0.5 * SPEED_FLOOR_RAD_S * geom.r          # the floored speed at Ω = 0
+    phi0 = np.arctan2(vx, vt)
+    cl, cd = rotor.airfoil.coefficients(geom.twist - phi0, NUMPY)
+    by_hand = 0.5 * rho * (vx**2 + vt**2) * rotor.blades * geom.chord * (cl * np.cos(phi0) - cd * np.sin(phi0))
+    assert np.allclose(loads.phi_rad[~exists], phi0[~exists])
+    from evtol_planner.model.bem import station_loads
+    dt_momentum, _ = station_loads(loads.phi_rad, 0.0, vx, rho, rotor, geom)
+    expected = np.sum(np.where(exists, dt_momentum, by_hand) * geom.weight)
+    assert loads.thrust_n == pytest.approx(expected, rel=1e-12)
+    assert loads.thrust_n > 0 and loads.power_w == 0.0

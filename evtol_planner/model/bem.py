@@ -162,6 +162,16 @@ def station_loads(phi, omega_rad_s, axial_speed_m_s, density_kg_m3, rotor: Rotor
     return per_span * c_x, per_span * c_theta * geom.r
 
 
+def loads_without_induction(phi, omega_rad_s, axial_speed_m_s, density_kg_m3, rotor: Rotor, geom: StationGeometry):
+    """Thrust and torque per unit span of the blade elements alone (no induced velocity):
+    W² = V_x² + V_θ², dT = ½ρW²Bc C_x(φ), dQ = ½ρW²Bc C_θ(φ) r at the flow angle φ₀ =
+    atan2(V_x, V_θ). Used only where momentum theory has no solution (a stopped rotor in deep
+    descent): there the rotor acts as a set of stalled plates."""
+    vt, _, c_x, c_theta, _ = _section_state(phi, omega_rad_s, axial_speed_m_s, rotor, geom, NUMPY)
+    per_span = 0.5 * density_kg_m3 * (axial_speed_m_s**2 + vt**2) * geom.blades * geom.chord
+    return per_span * c_x, per_span * c_theta * geom.r
+
+
 def integrate_loads(thrust_per_span, torque_per_span, geom: StationGeometry, ops=NUMPY):
     """Thrust and torque of the rotor from the station loads and integration weights."""
     return ops.sum_stations(thrust_per_span * geom.weight), ops.sum_stations(torque_per_span * geom.weight)
@@ -209,6 +219,25 @@ def propeller_root_cells(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Stati
     return grid[first], grid[first + 1], found, next_lo
 
 
+def geometric_inflow_angle(omega_rad_s, axial_speed_m_s, geom: StationGeometry):
+    """The flow angle without induction, φ₀ = atan2(V_x, V_θ) (V_θ = Ω r, floored as in
+    ``aerodynamic_speed_rad_s``), per station."""
+    omega = np.asarray(omega_rad_s, dtype=float)[..., None]
+    vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
+    return np.arctan2(vx, aerodynamic_speed_rad_s(omega) * geom.r) + 0.0 * geom.r
+
+
+def momentum_solution_exists(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry):
+    """Whether R(φ) changes sign on (0, π/2) or (−π/2, 0), per station: false only in
+    deep descent of a (nearly) stopped rotor (V_x ≪ 0, Ω r ≈ 0), where the flow comes
+    from below and momentum theory has no solution (turbulent-wake/vortex-ring states)."""
+    _, _, found, _ = propeller_root_cells(omega_rad_s, axial_speed_m_s, rotor, geom)
+    r = lambda phi: inflow_residual(phi, np.asarray(omega_rad_s, dtype=float)[..., None],
+                                    np.asarray(axial_speed_m_s, dtype=float)[..., None], rotor, geom)
+    windmill = np.sign(r(-0.5 * np.pi + PHI_EPS)) * np.sign(r(-PHI_EPS)) <= 0
+    return found | windmill
+
+
 def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,
                        tolerance_rad=1e-11, max_iterations=80, guess=None, guess_halfwidth_rad=0.02,
                        largest_root=False):
@@ -218,7 +247,10 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
     The root is the smallest φ in (0, π/2) (propeller/hover state; the first sign change on
     a 96-point scan, see ``propeller_root_cells``), so the solution is a function of the
     operating point alone, never of the history. Where R has no sign change there (e.g. a
-    windmilling rotor) the bracket (−π/2, 0) is used. The bracket always shrinks around a sign
+    windmilling rotor) the bracket (−π/2, 0) is used; where it has none there either (a
+    stopped rotor in deep descent: ``momentum_solution_exists``) the flow angle without
+    induction (``geometric_inflow_angle``) is returned, and ``rotor_loads`` uses blade-element
+    loads without induction there. The bracket always shrinks around a sign
     change, so the search cannot diverge. With ``guess`` (e.g. the previous time step's φ), the
     search starts from guess ± ``guess_halfwidth_rad`` where that lies in the canonical cell's
     neighbourhood below the next root and R changes sign on it (a few iterations).
@@ -252,6 +284,7 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
         use_alt = no_root & (np.sign(alt_flo) * np.sign(alt_fhi) <= 0)
         lo, hi = np.where(use_alt, alt_lo, lo), np.where(use_alt, alt_hi, hi)
         f_lo, f_hi = np.where(use_alt, alt_flo, f_lo), np.where(use_alt, alt_fhi, f_hi)
+        no_root = no_root & ~use_alt        # no momentum solution at all
     if guess is not None and np.shape(guess) == shape:
         # only below the next root's cell, so the guess cannot select another branch
         upper = np.where(found, next_lo, hi)
@@ -301,6 +334,8 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
             left = np.sign(fm) * np.sign(fa) <= 0
             a, b, fa = np.where(left, a, mid), np.where(left, mid, b), np.where(left, fa, fm)
         phi = np.where(at_root, phi, 0.5 * (a + b))
+    if np.any(no_root):
+        phi = np.where(no_root, geometric_inflow_angle(omega_rad_s, axial_speed_m_s, geom), phi)
     return phi
 
 
@@ -312,5 +347,9 @@ def rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, density_kg_m3, radiu
     vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
     rho = np.asarray(density_kg_m3, dtype=float)[..., None]
     dt, dq = station_loads(phi, omega, vx, rho, rotor, geom)
+    exists = momentum_solution_exists(omega_rad_s, axial_speed_m_s, rotor, geom)
+    if not np.all(exists):
+        dt_0, dq_0 = loads_without_induction(phi, omega, vx, rho, rotor, geom)
+        dt, dq = np.where(exists, dt, dt_0), np.where(exists, dq, dq_0)
     thrust, torque = integrate_loads(dt, dq, geom)
     return RotorLoads(thrust, torque, torque * np.asarray(omega_rad_s, dtype=float), phi)
