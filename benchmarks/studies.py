@@ -18,12 +18,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def timed(tasks, workers, summary, study):
+def timed(study, workers):
     from evtol_planner import studies as S
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        records = S.run_sweep(tasks, out_path=Path(tmp) / "s.json", workers=workers, summary_fn=summary, study=study,
-                              progress=open(os.devnull, "w"))
+        records = S.run_sweep(out_path=Path(tmp) / "s.json", workers=workers, study=study,
+                              progress=open(os.devnull, "w"), **S.study_setup(study))
         wall = time.perf_counter() - t0
     return wall, records
 
@@ -36,19 +36,18 @@ def main():
     args = ap.parse_args()
     studies = ["refinement", "disk-loading"] if args.study == "both" else [args.study]
     for study in studies:
-        if study == "refinement":
-            tasks, summary, target = S.refinement_tasks(range(4, 25, 2)), S.refinement_summary, 60
-        else:
-            tasks, summary, target = S.disk_loading_tasks(), S.disk_loading_summary, 90
-        par, records = timed(tasks, os.cpu_count(), summary, study)
+        setup = S.study_setup(study)
+        tasks, summary = setup["tasks"], setup["summary_fn"]
+        target = {"refinement": 60, "disk-loading": 90}[study]
+        par, records = timed(study, os.cpu_count())
         failed = [r["key"] for r in records if not r.get("success")]
-        print(f"{study}: {len(tasks)} solves, parallel ({os.cpu_count()} processes) {par:.1f} s "
+        print(f"{study}: {len(tasks)} solves + seed, parallel ({os.cpu_count()} processes) {par:.1f} s "
               f"(target {target} s: {par / target:.2f}×), failed: {failed or 'none'}")
+        print(f"  iterations per solve: {[r.get('iterations') for r in records]}")
         print(f"  result: {summary(records)}")
         if not args.skip_serial:
-            ser, _ = timed(tasks, 1, summary, study)
+            ser, _ = timed(study, 1)
             print(f"  serial {ser:.1f} s, serial/parallel = {ser / par:.2f}")
-
 
 if __name__ == "__main__":
     main()

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -165,15 +166,14 @@ def cmd_replay(args):
 def cmd_study(args):
     from . import studies as S
 
-    if args.kind == "refinement":
-        tasks = S.refinement_tasks(args.control_points, args.config, args.intervals)
-        summary = S.refinement_summary
-    else:
-        tasks = S.disk_loading_tasks(args.config, args.intervals)
-        summary = S.disk_loading_summary
+    if not (math.isfinite(args.point_time_limit) and args.point_time_limit >= 0):
+        from .ocp.problem import RequestError
+        raise RequestError("--point-time-limit", args.point_time_limit, "a finite number of seconds ≥ 0 (0: 90 s)")
+    setup = S.study_setup(args.kind, args.config, args.intervals, args.control_points, args.point_time_limit)
+    tasks, summary = setup["tasks"], setup["summary_fn"]
     out = args.json or f"recordings/study_{args.kind.replace('-', '_')}.json"
-    records = S.run_sweep(tasks, out_path=out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                          summary_fn=summary, study=args.kind)
+    records = S.run_sweep(out_path=out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                          study=args.kind, **setup)
     result = summary(records)
     from .plan import atomic_write_text
     atomic_write_text(out, json.dumps({"study": args.kind, "complete": len(records) == len(tasks),
@@ -187,7 +187,8 @@ def cmd_study(args):
             de = f"{100 * r.get('energy_rel_diff', 0.0):+.3f} %" if r.get("success") else "–"
             e = f"{r['energy_j'] / 1e6:.4f}" if r.get("success") else "–"
             print(f"{r['control_points']:4d} {err:>15s} {e:>9s} {de:>12s}  {r['status']}")
-        print(f"monotone decrease: {'yes' if result.get('monotone') else 'no'}")
+        print(f"monotone decrease of the profile error: {'yes' if result.get('monotone') else 'no'}; "
+              f"of |ΔE|: {'yes' if result.get('energy_monotone') else 'no'}")
         if args.plot:
             S.plot_refinement(records, args.plot)
     else:
@@ -256,6 +257,8 @@ def build_parser():
     w.add_argument("--workers", type=int, default=0, help="local processes (default: all cores)")
     w.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): run the sweep on that cluster")
     w.add_argument("--resume", action="store_true", help="skip the points already in the --json file")
+    w.add_argument("--point-time-limit", type=float, default=0.0, metavar="S",
+                   help="seconds one point's solve may take before it is recorded as failed (default 90)")
     w.set_defaults(func=cmd_study)
     return ap
 

@@ -30,40 +30,59 @@ PAPER_SENSITIVITY = {"cruise": 1.0, "lift": 0.5}   # % change in η per 10 % cha
 _CACHES = {}
 
 
-def solve_point(task: dict) -> dict:
-    """One solve of a sweep (runs in a worker: a process of the pool or a Dask worker). The
-    worker keeps one ProblemCache per config, so consecutive points of the same structure
-    warm-start from the previous optimum, their neighbour."""
+POINT_TIME_LIMIT_S = 90.0   # one sweep point's solve (all its attempts) before it is recorded as failed
+
+
+def solve_point(task: dict, warm: dict | None = None):
+    """One solve of a sweep (runs in a worker: a process of the pool or a Dask worker) →
+    (record, warm start for the next point). ``warm`` is the previous point's optimum in its
+    chain, its neighbour ({"control_points", "z", "multipliers"}): a primal-dual warm start,
+    across a change of N too (TransitionProblem.warm_start_from). Built problems are kept per
+    worker process, so a worker builds each structure once."""
     from .config import load_aircraft
-    from .ocp.problem import PlanRequest, ProblemCache
+    from .ocp.problem import PlanRequest, ProblemCache, resolve_request
 
     key = task.get("config") or ""
     if key not in _CACHES:
         _CACHES[key] = ProblemCache(load_aircraft(task.get("config") or None))
     cache = _CACHES[key]
     ac = cache.aircraft
-    req = PlanRequest(num_control_points=task.get("control_points", 0), intervals=task.get("intervals", 0),
-                      lift_rotor_diameter_m=task.get("lift_rotor_diameter_m", 0.0),
-                      cruise_rotor_diameter_m=task.get("cruise_rotor_diameter_m", 0.0))
     t0 = time.perf_counter()
     try:
-        sol = cache.solve(req)
+        req = resolve_request(PlanRequest(num_control_points=task.get("control_points", 0),
+                                          intervals=task.get("intervals", 0),
+                                          lift_rotor_diameter_m=task.get("lift_rotor_diameter_m", 0.0),
+                                          cruise_rotor_diameter_m=task.get("cruise_rotor_diameter_m", 0.0)), ac)
+        problem = cache.get(req)
+        z0 = multipliers = None
+        if warm is not None:
+            z0, multipliers = problem.warm_start_from(warm["control_points"], warm["z"], warm["multipliers"])
+        limit = float(task.get("time_limit_s") or POINT_TIME_LIMIT_S)
+        deadline = time.perf_counter() + limit
+        sol = problem.solve(req, initial_z=z0, initial_multipliers=multipliers,
+                            should_stop=lambda: time.perf_counter() > deadline)
     except Exception as exc:        # a failed point is a record, never the end of the sweep
-        return dict(task, status=f"error: {exc}", success=False, wall_s=time.perf_counter() - t0)
+        return dict(task, status=f"error: {exc}", success=False, wall_s=time.perf_counter() - t0), warm
     from .model.dynamics import transition_efficiency
     eff = float(transition_efficiency(sol.request.mass_kg, ac.gravity_m_s2, sol.states[0], sol.states[-1], sol.energy_j))
-    record = dict(task, status=sol.status, success=sol.success, energy_j=sol.energy_j, efficiency=eff,
+    status = sol.status
+    if status == "User_Requested_Stop":
+        status = f"time limit ({limit:.0f} s) reached: {' → '.join(sol.attempts or [])}"
+    record = dict(task, status=status, success=sol.success, energy_j=sol.energy_j, efficiency=eff,
                   duration_s=sol.duration_s, iterations=sol.iterations, wall_s=time.perf_counter() - t0,
+                  warm_started=warm is not None, attempts=list(sol.attempts or []),
                   control_points_rad_s=sol.control_points_rad_s.tolist())
     if "rotor" in task:
         radius = 0.5 * task["diameter_m"]
         record["disk_loading_n_m2"] = sol.request.mass_kg * ac.gravity_m_s2 / (math.pi * radius**2)
-    return record
+    if not sol.success:
+        return record, warm          # the next point starts from the last good optimum
+    return record, {"control_points": sol.request.num_control_points, "z": sol.z, "multipliers": sol.multipliers}
 
 
 def refinement_tasks(control_points, config=None, intervals=0):
     return [{"key": f"N={n}", "control_points": int(n), "config": config, "intervals": intervals}
-            for n in control_points]
+            for n in sorted(control_points)]
 
 
 def disk_loading_tasks(config=None, intervals=0, diameters=None):
@@ -75,26 +94,94 @@ def disk_loading_tasks(config=None, intervals=0, diameters=None):
     return tasks
 
 
+def study_setup(kind: str, config=None, intervals=0, control_points=None, time_limit_s=None) -> dict:
+    """run_sweep's arguments for a study: tasks, chains, seed and summary (every point's
+    solve limited to ``time_limit_s``, default POINT_TIME_LIMIT_S)."""
+    setup = _study_setup(kind, config, intervals, control_points)
+    if time_limit_s:
+        for t in setup["tasks"] + [setup["seed"]]:
+            t["time_limit_s"] = float(time_limit_s)
+    return setup
+
+
+def _study_setup(kind, config, intervals, control_points):
+    if kind == "refinement":
+        tasks = refinement_tasks(control_points or range(4, 25, 2), config, intervals)
+        ns = [t["control_points"] for t in tasks]
+        n0 = 8 if 8 in ns else min(ns)
+        seed = next(t for t in tasks if t["control_points"] == n0)
+        return {"tasks": tasks, "summary_fn": refinement_summary, "seed": seed,
+                "chains": lambda todo: refinement_chains(todo, n0)}
+    if kind == "disk-loading":
+        from .config import load_aircraft
+        ac = load_aircraft(config)
+        defaults = {"cruise": 2 * ac.cruise_rotor.radius_m, "lift": 2 * ac.lift_rotor.radius_m}
+        return {"tasks": disk_loading_tasks(config, intervals), "summary_fn": disk_loading_summary,
+                "seed": {"key": "nominal", "config": config, "intervals": intervals},
+                "chains": lambda todo: disk_loading_chains(todo, defaults)}
+    raise ValueError(f"study: '{kind}' is not one of ['refinement', 'disk-loading']")
+
+
 # ----------------------------------------------------------------------------------------------
 # running a sweep
 # ----------------------------------------------------------------------------------------------
-def _chunks(tasks, workers):
-    """Contiguous runs of tasks, one per worker, so each worker's consecutive solves are
-    neighbours (warm starts)."""
+def contiguous_chains(tasks, workers):
+    """The tasks as ``workers`` contiguous chains (neighbours stay together)."""
     n = max(1, min(workers, len(tasks)))
     bounds = np.linspace(0, len(tasks), n + 1).astype(int)
     return [tasks[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
-def solve_chunk(tasks):
-    return [solve_point(t) for t in tasks]
+def refinement_chains(tasks, seed_control_points=8):
+    """Continuation in N from the seed (the default N): downwards one N at a time, upwards in
+    two interleaved chains (N₀+2, N₀+6, … and N₀+4, N₀+8, …) so both cores refine."""
+    below = sorted((t for t in tasks if t["control_points"] < seed_control_points), key=lambda t: -t["control_points"])
+    above = sorted((t for t in tasks if t["control_points"] > seed_control_points), key=lambda t: t["control_points"])
+    return [c for c in (below, above[0::2], above[1::2]) if c]
+
+
+def disk_loading_chains(tasks, default_diameters_m: dict):
+    """Continuation in the diameter outwards from the aircraft's own (the seed): for each
+    rotor one chain down to the smallest diameter and one up to the largest, 0.125 m a step."""
+    chains = []
+    for rotor in ("cruise", "lift"):
+        ours = [t for t in tasks if t.get("rotor") == rotor]
+        d0 = default_diameters_m[rotor]
+        chains.append(sorted((t for t in ours if t["diameter_m"] < d0), key=lambda t: -t["diameter_m"]))
+        chains.append(sorted((t for t in ours if t["diameter_m"] >= d0), key=lambda t: t["diameter_m"]))
+    return [c for c in chains if c]
+
+
+class _Inline:
+    """The executor interface run_sweep uses, in this process (one worker)."""
+
+    class _Done:
+        def __init__(self, value):
+            self._value = value
+
+        def result(self):
+            return self._value
+
+    def submit(self, fn, *args):
+        return self._Done(fn(*args))
+
+    @staticmethod
+    def wait(futures):
+        return set(futures)
 
 
 def run_sweep(tasks, out_path=None, workers=None, scheduler=None, resume=False, summary_fn=None,
-              progress=sys.stderr, study=""):
-    """Solves every task; returns the records in task order. Records are written to
-    ``out_path`` (JSON, atomically replaced) as each chunk finishes; with ``resume`` the tasks
-    already recorded there are skipped."""
+              progress=sys.stderr, study="", chains=None, seed=None):
+    """Solves every task; returns the records in task order.
+
+    Continuation: the ``seed`` task (default: the first chain's first task) is solved first,
+    cold; then the chains (``chains(todo)`` → lists of tasks, default ``contiguous_chains``
+    over the workers) run in parallel, each starting warm from the seed's optimum and each
+    point warm-started from the one before it. The same loop drives a local process pool
+    (``workers``, default all cores) and a Dask cluster (``scheduler`` address). Every record
+    is written to ``out_path`` (JSON, atomically replaced) as soon as its point finishes
+    (a seed that is not one of the tasks is kept under "seed"); with ``resume`` the tasks
+    recorded there as successful are skipped (the seed is solved again for its warm start)."""
     from .plan import atomic_write_text
 
     done = {}
@@ -110,44 +197,72 @@ def run_sweep(tasks, out_path=None, workers=None, scheduler=None, resume=False, 
     t0 = time.monotonic()
     failures = 0
 
+    seed_record = {}
+
     def write():
         if out_path:
             records = [done[t["key"]] for t in tasks if t["key"] in done]
             payload = {"study": study, "complete": len(records) == len(tasks), "results": records}
+            if seed_record:
+                payload["seed"] = seed_record
             if summary_fn is not None and payload["complete"]:
                 payload["summary"] = summary_fn(records)
             atomic_write_text(out_path, json.dumps(payload, indent=1))
 
-    def report():
+    def report(record):
         n_done = len(done)
         elapsed = time.monotonic() - t0
         rate = (n_done - (len(tasks) - len(todo))) / elapsed if elapsed > 0 else 0
         eta = (len(tasks) - n_done) / rate if rate > 0 else float("nan")
-        print(f"[{study}] {n_done}/{len(tasks)} done, {failures} failed, {elapsed:.0f} s, ETA {eta:.0f} s",
-              file=progress, flush=True)
+        width = 30
+        bar = "#" * int(width * n_done / max(1, len(tasks)))
+        print(f"[{study}] [{bar:<{width}s}] {n_done}/{len(tasks)} done, {failures} failed, "
+              f"{elapsed:.0f} s, ETA {eta:.0f} s  ({record['key']}: {record['status']}, "
+              f"{record.get('iterations', 0)} it, {record.get('wall_s', 0.0):.1f} s)", file=progress, flush=True)
 
-    chunks = _chunks(todo, workers if scheduler is None else len(todo))
     if scheduler is not None:
-        from distributed import Client, as_completed
-        client = Client(scheduler)
-        futures = [client.submit(solve_chunk, c, pure=False) for c in chunks]
-        iterator, close = as_completed(futures), client.close
-    elif workers > 1 and len(chunks) > 1:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-        pool = ProcessPoolExecutor(max_workers=len(chunks))
-        futures = [pool.submit(solve_chunk, c) for c in chunks]
-        iterator, close = as_completed(futures), pool.shutdown
+        import distributed
+        client = distributed.Client(scheduler)
+        n_workers = max(1, len(client.scheduler_info()["workers"]))
+        submit = lambda *a: client.submit(*a, pure=False)
+        wait = lambda fs: distributed.wait(fs, return_when="FIRST_COMPLETED").done
+        close = client.close
+    elif workers > 1 and len(todo) > 1:
+        import concurrent.futures as cf
+        n_workers = workers
+        pool = cf.ProcessPoolExecutor(max_workers=workers)
+        submit, close = pool.submit, pool.shutdown
+        wait = lambda fs: cf.wait(fs, return_when=cf.FIRST_COMPLETED).done
     else:
-        futures = None
-        iterator, close = ([solve_chunk(c)] for c in chunks), (lambda: None)
+        n_workers = 1
+        inline = _Inline()
+        submit, wait, close = inline.submit, inline.wait, (lambda: None)
+    task_keys = {t["key"] for t in tasks}
+    if seed is None and todo:
+        first = (chains(todo) if chains else contiguous_chains(todo, n_workers))[0][0]
+        seed = first
+    rest = [t for t in todo if seed is None or t["key"] != seed["key"]]
+    chain_list = [c for c in (chains(rest) if chains else contiguous_chains(rest, n_workers)) if c]
     try:
-        for item in iterator:
-            records = item if futures is None else item.result()
-            for r in records:
-                done[r["key"]] = r
-                failures += not r.get("success")
-            write()
-            report()
+        # the seed alone, cold; every chain then starts warm from its optimum (a cold solve
+        # costs several warm ones)
+        pending = {submit(solve_point, seed, None): (None, -1)} if seed else {}
+        while pending:
+            for future in wait(list(pending)):
+                chain, i = pending.pop(future)
+                record, warm = future.result()
+                if chain is None and record["key"] not in task_keys:
+                    seed_record.update(record)
+                else:
+                    done[record["key"]] = record
+                    failures += not record.get("success")
+                write()
+                report(record)
+                if chain is None:
+                    for c in chain_list:
+                        pending[submit(solve_point, c[0], warm)] = (c, 0)
+                elif i + 1 < len(chain):
+                    pending[submit(solve_point, chain[i + 1], warm)] = (chain, i + 1)
     finally:
         close()
     write()
@@ -176,9 +291,12 @@ def refinement_summary(records):
             continue
         r["relative_error"] = None if r is datum else float(np.linalg.norm(_profiles(r, tau) - ref) / np.linalg.norm(ref))
         r["energy_rel_diff"] = (r["energy_j"] - datum["energy_j"]) / datum["energy_j"]
-    errors = [r["relative_error"] for r in sorted(ok, key=lambda r: r["control_points"]) if r is not datum]
+    others = [r for r in sorted(ok, key=lambda r: r["control_points"]) if r is not datum]
+    errors = [r["relative_error"] for r in others]
+    energy = [abs(r["energy_rel_diff"]) for r in others]
     monotone = all(a >= b for a, b in zip(errors, errors[1:]))
     return {"metric": METRIC, "datum_control_points": datum["control_points"], "monotone": bool(monotone),
+            "energy_monotone": bool(all(a >= b for a, b in zip(energy, energy[1:]))),
             "errors": {r["key"]: r["relative_error"] for r in records}}
 
 
@@ -201,9 +319,12 @@ def plot_refinement(records, path):
     import matplotlib.pyplot as plt
     rs = [r for r in records if r.get("relative_error")]
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.semilogy([r["control_points"] for r in rs], [100 * r["relative_error"] for r in rs], "o-")
+    n = [r["control_points"] for r in rs]
+    ax.semilogy(n, [100 * r["relative_error"] for r in rs], "o-", label="rotor-speed profiles (L2, stated metric)")
+    ax.semilogy(n, [100 * abs(r["energy_rel_diff"]) for r in rs], "s--", label="energy |E − E_datum| / E_datum")
     ax.set_xlabel("control points N")
-    ax.set_ylabel("relative error vs finest N [%]")
+    ax.set_ylabel("relative difference vs finest N [%]")
+    ax.legend()
     ax.grid(alpha=0.3, which="both")
     _save(fig, path)
 
@@ -228,6 +349,7 @@ def _save(fig, path):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.tight_layout()
     fig.savefig(tmp, dpi=110)
     plt.close(fig)
     os.replace(tmp, path)

@@ -50,3 +50,63 @@ def test_disk_loading_sensitivity_fit_by_hand():
     fit = S.disk_loading_summary(records)["sensitivity_pct_eta_per_10pct_area"]["cruise"]
     assert fit == pytest.approx(100 * (1.1**0.1 - 1), rel=1e-9)
     assert len(S.disk_loading_tasks()) == len(S.DIAMETERS["cruise"]) + len(S.DIAMETERS["lift"]) == 14 + 16
+
+
+def test_every_point_is_on_file_as_soon_as_it_finishes(tmp_path):
+    """Serial sweep of two points: when the progress line of the first is printed, the JSON
+    already holds that point (and is not marked complete); an interrupted sweep loses at most
+    the point in flight."""
+    out = tmp_path / "s.json"
+    seen = []
+
+    class Progress:
+        def write(self, text):
+            if text.strip():
+                saved = json.loads(out.read_text())
+                seen.append((len(saved["results"]), saved["complete"]))
+
+        def flush(self):
+            pass
+
+    S.run_sweep(S.refinement_tasks([4, 6], intervals=20), out_path=out, workers=1, study="refinement",
+                progress=Progress(), summary_fn=S.refinement_summary)
+    assert seen == [(1, False), (2, True)]
+    saved = json.loads(out.read_text())
+    assert saved["results"][1]["warm_started"] and not saved["results"][0]["warm_started"]
+
+
+def test_warm_start_across_control_points_keeps_the_trajectory():
+    """From N = 4 to N = 7 knots (a superset of the 4: the coarse natural spline is one of the
+    fine ones) the fitted knots reproduce the rotor speeds at every evaluation point; T, the
+    states, Ω and Φ are carried over unchanged, and so are the constraint multipliers."""
+    from evtol_planner.config import load_aircraft
+    from evtol_planner.ocp.problem import PlanRequest, TransitionProblem, resolve_request
+    from evtol_planner.ocp.splines import natural_spline_matrix
+    ac = load_aircraft(None)
+    coarse = TransitionProblem(ac, 4, "collocation", 10)
+    fine = TransitionProblem(ac, 7, "collocation", 10)
+    z4 = coarse.initial_guess(resolve_request(PlanRequest(num_control_points=4, intervals=10), ac))
+    c4 = z4[:12].reshape(4, 3)
+    S4, S7 = (natural_spline_matrix(n, coarse.eval_fractions) for n in (4, 7))
+    lam = (np.arange(coarse.nz, dtype=float), np.arange(coarse.ng, dtype=float))
+    z7, (lam_z, lam_g) = fine.warm_start_from(4, z4, lam)
+    assert z7.size == fine.nz and fine.ng == coarse.ng
+    assert np.allclose(S7 @ z7[:21].reshape(7, 3), S4 @ c4, atol=1e-12)
+    assert np.array_equal(z7[21:], z4[12:])
+    assert np.array_equal(lam_z[21:], lam[0][12:]) and not lam_z[:21].any() and lam_g is lam[1]
+    assert np.array_equal(fine.warm_start_from(7, z7)[0], z7)        # the same N: unchanged
+
+
+def test_continuation_chains_start_next_to_the_seed():
+    """Refinement: from N = 8 down one chain and up two interleaved ones; disk loading: from the
+    aircraft's own diameters (lift 3.2 m, cruise 2.85 m) outwards, one 0.125 m step at a time,
+    every task in exactly one chain."""
+    tasks = S.refinement_tasks(range(4, 25, 2))
+    chains = S.refinement_chains([t for t in tasks if t["control_points"] != 8], 8)
+    assert [[t["control_points"] for t in c] for c in chains] == [[6, 4], [10, 14, 18, 22], [12, 16, 20, 24]]
+    tasks = S.disk_loading_tasks()
+    chains = S.disk_loading_chains(tasks, {"cruise": 2.85, "lift": 3.2})
+    d = [[t["diameter_m"] for t in c] for c in chains]
+    assert [c[0] for c in d] == [2.75, 2.875, 3.125, 3.25]
+    assert all(np.allclose(np.abs(np.diff(c)), 0.125) for c in d if len(c) > 1)
+    assert sorted(t["key"] for c in chains for t in c) == sorted(t["key"] for t in tasks)

@@ -35,6 +35,18 @@ def test_separable_derivatives_equal_automatic_differentiation():
     assert np.allclose(np.array(nlp.grad_f(z0, p0)[1]).ravel(), grad_ref.ravel(), rtol=1e-12, atol=1e-12)
     assert np.allclose(np.array(nlp.hess_lag(z0, p0, 0.7, lg0)), hess_ref, rtol=1e-12, atol=1e-12)
     assert np.abs(hess_ref).max() > 0.1     # the check is not vacuous
+    # the numeric path (compiled φ and ∂φ/∂w evaluated once per iterate, ∇f from the same
+    # Jacobians): the same values
+    q_fixed = rng.normal(size=(1, M))
+    numeric = SeparableNLP(point, index, nz, 1, A, B, weights, lambda p: p, point_data=lambda z, p: ca.DM(q_fixed),
+                           numeric_point_parameters=lambda p: p, numeric_point_data=lambda z, p: q_fixed)
+    exact = SeparableNLP(point, index, nz, 1, A, B, weights, lambda p: p, point_data=lambda z, p: ca.DM(q_fixed))
+    for fn in ("jac_g", "grad_f"):
+        for a, b in zip(getattr(numeric, fn)(z0, p0), getattr(exact, fn)(z0, p0)):
+            assert np.allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
+    z1 = z0 + 0.1       # a new iterate: nothing stale from the memo
+    for a, b in zip(numeric.grad_f(z1, p0), exact.grad_f(z1, p0)):
+        assert np.allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
 
 
 def test_polar_taylor_point_equals_exact_spline_node(default_aircraft):

@@ -44,6 +44,7 @@ TRANSCRIPTIONS = ("collocation", "trapezoidal", "paper")
 DEFAULT_INTERVALS = {"collocation": 60, "trapezoidal": 60, "paper": 30}
 COLLOCATION_SCHEMES = ("collocation", "trapezoidal")
 BEM_SLOPE_MIN = 0.05       # per rad, on the normalized residual R/√(V_tip² + V_x² + 1)
+WARM_MAX_ITERATIONS = 300   # IPOPT iterations of a warm-started solve before it is given up
 MAX_BRANCH_PASSES = 6      # re-solves that move the BEM inflow angles onto the canonical root
 STATE_SCALE = np.array([50.0, 5.0, 0.1, 0.1, 500.0, 100.0])
 SPEED_SCALE_RAD_S = 100.0
@@ -383,7 +384,10 @@ class TransitionProblem:
         if getattr(self, "_warm", None) is None:
             warm = {"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9,
                     "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9,
-                    "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-5}
+                    "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-5,
+                    # a warm start that has not converged by then is not near its optimum: the
+                    # cold start from the initial guess is tried next (solve)
+                    "max_iter": WARM_MAX_ITERATIONS}
             opts = dict(self._fallback_options, ipopt=dict(self._fallback_options["ipopt"], **warm))
             self._warm = ca.nlpsol("transition_warm", "ipopt", self._nlp, opts)
         return self._warm
@@ -707,13 +711,14 @@ class TransitionProblem:
                     result = solver(x0=z0, lam_x0=initial_multipliers[0], lam_g0=initial_multipliers[1], **args)
                     attempts.append("warm start: " + solver.stats().get("return_status"))
                     if not solver.stats().get("success") and not attempts[-1].endswith("User_Requested_Stop"):
+                        # cold, from the initial guess (the warm point led IPOPT astray)
                         solver = self.solver
-                        result = solver(x0=z0, **args)
+                        result = solver(x0=np.clip(self.initial_guess(req), lbz, ubz), **args)
                         attempts.append(solver.stats().get("return_status"))
                 else:
                     result = solver(x0=z0, **args)
                     attempts.append(solver.stats().get("return_status"))
-                if not solver.stats().get("success") and attempts[-1] != "User_Requested_Stop":
+                if not solver.stats().get("success") and not attempts[-1].endswith("User_Requested_Stop"):
                     solver = self._fallback_solver()
                     z_retry = self.initial_guess(req)
                     result = solver(x0=z_retry, p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
@@ -751,6 +756,27 @@ class TransitionProblem:
         solution = self._package(req, z, stats, solve_time)
         solution.multipliers = (np.asarray(result["lam_x"]).ravel(), np.asarray(result["lam_g"]).ravel())
         return solution
+
+    def warm_start_from(self, num_control_points: int, z, multipliers=None):
+        """(z, multipliers) for this problem from a solution of the same transcription and grid
+        with ``num_control_points`` knots (a neighbour in a sweep). The same N: unchanged. Another
+        N: the new knots are the least-squares fit of the new splines to the old rotor speeds at
+        the evaluation points, everything else (T, states, Ω, Φ and the constraint multipliers,
+        whose layout does not depend on N) is kept; the knots' bound multipliers start at 0."""
+        N_old, N = int(num_control_points), self.num_control_points
+        z = np.asarray(z, dtype=float)
+        if N_old == N:
+            return z, multipliers
+        if z.size != self.nz - 3 * N + 3 * N_old:
+            raise ValueError(f"warm start from N={N_old}: {z.size} variables, not this grid's")
+        omega = z[3 * N_old + 1 + self.layout["n_states"]:][:3 * self.M].reshape(self.M, 3)   # scaled, (M, 3)
+        S = natural_spline_matrix(N, self.eval_fractions)
+        c = np.linalg.lstsq(S, omega, rcond=None)[0]                          # (N, 3)
+        z_new = np.concatenate([c.ravel(), z[3 * N_old:]])
+        if multipliers is None:
+            return z_new, None
+        lam_z, lam_g = multipliers
+        return z_new, (np.concatenate([np.zeros(3 * N), np.asarray(lam_z)[3 * N_old:]]), lam_g)
 
     def eval_point_states(self, req: PlanRequest, z) -> np.ndarray:
         """Physical states (M × 6) at the model's evaluation points."""
