@@ -31,7 +31,6 @@ _CACHES = {}
 
 
 POINT_TIME_LIMIT_S = 90.0   # one sweep point's solve (all its attempts) before it is recorded as failed
-JUMP_RETRY_FRACTION = 0.05  # E this much above the neighbour's (or a failure): retry by a half step
 
 
 def _problem_cache(aircraft):
@@ -57,34 +56,15 @@ def _solve(cache, req, warm, deadline):
 
 
 def _warm_of(sol):
-    r = sol.request
-    return {"control_points": r.num_control_points, "z": sol.z, "multipliers": sol.multipliers,
-            "energy_j": sol.energy_j, "lift_rotor_diameter_m": r.lift_rotor_diameter_m,
-            "cruise_rotor_diameter_m": r.cruise_rotor_diameter_m}
-
-
-def _half_step(req, warm):
-    """The request halfway between the neighbour's and ``req`` (None if there is none)."""
-    from dataclasses import replace
-    n = int(round(0.5 * (req.num_control_points + warm["control_points"])))
-    mid = replace(req, num_control_points=n,
-                  lift_rotor_diameter_m=0.5 * (req.lift_rotor_diameter_m + warm["lift_rotor_diameter_m"]),
-                  cruise_rotor_diameter_m=0.5 * (req.cruise_rotor_diameter_m + warm["cruise_rotor_diameter_m"]))
-    same_as = lambda a_n, a_l, a_c: (mid.num_control_points, mid.lift_rotor_diameter_m, mid.cruise_rotor_diameter_m) == (a_n, a_l, a_c)
-    if same_as(req.num_control_points, req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m) or same_as(
-            warm["control_points"], warm["lift_rotor_diameter_m"], warm["cruise_rotor_diameter_m"]):
-        return None
-    return mid
+    return {"control_points": sol.request.num_control_points, "z": sol.z, "multipliers": sol.multipliers}
 
 
 def solve_point(task: dict, warm: dict | None = None):
     """One solve of a sweep (runs in a worker: a process of the pool or a Dask worker) →
     (record, warm start for the next point). ``warm`` is the previous point's optimum in its
     chain, its neighbour: a primal-dual warm start, across a change of N too
-    (TransitionProblem.warm_start_from). Where the solve fails or its E jumps by more than
-    ``JUMP_RETRY_FRACTION`` above the neighbour's, the step is retried in two halves (the
-    midpoint first, then the point from it) and the lower E kept: the continuation may have
-    stepped into another basin. Built problems are kept per worker process."""
+    (TransitionProblem.warm_start_from). Built problems are kept per worker process, so a
+    worker builds each structure once."""
     from .config import load_aircraft
 
     key = task.get("config") or ""
@@ -94,22 +74,8 @@ def solve_point(task: dict, warm: dict | None = None):
     ac = cache.aircraft
     t0 = time.perf_counter()
     limit = float(task.get("time_limit_s") or POINT_TIME_LIMIT_S)
-    deadline = t0 + limit
-    half_step = None
     try:
-        req = _request_of(task, ac)
-        sol = _solve(cache, req, warm, deadline)
-        mid = _half_step(req, warm) if warm is not None else None
-        if (mid is not None and time.perf_counter() < deadline
-                and (not sol.success or sol.energy_j > (1 + JUMP_RETRY_FRACTION) * warm["energy_j"])):
-            sol_mid = _solve(cache, mid, warm, deadline)
-            if sol_mid.success:
-                retry = _solve(cache, req, _warm_of(sol_mid), deadline)
-                better = retry.success and (not sol.success or retry.energy_j < sol.energy_j)
-                half_step = {"energy_j": retry.energy_j if retry.success else None, "kept": bool(better),
-                             "first_energy_j": sol.energy_j if sol.success else None}
-                if better:
-                    sol = retry
+        sol = _solve(cache, _request_of(task, ac), warm, t0 + limit)
     except Exception as exc:        # a failed point is a record, never the end of the sweep
         return dict(task, status=f"error: {exc}", success=False, wall_s=time.perf_counter() - t0), warm
     from .model.dynamics import transition_efficiency
@@ -119,7 +85,7 @@ def solve_point(task: dict, warm: dict | None = None):
         status = f"time limit ({limit:.0f} s) reached: {' → '.join(sol.attempts or [])}"
     record = dict(task, status=status, success=sol.success, energy_j=sol.energy_j, efficiency=eff,
                   duration_s=sol.duration_s, iterations=sol.iterations, wall_s=time.perf_counter() - t0,
-                  warm_started=warm is not None, attempts=list(sol.attempts or []), half_step=half_step,
+                  warm_started=warm is not None, attempts=list(sol.attempts or []),
                   control_points_rad_s=sol.control_points_rad_s.tolist())
     if "rotor" in task:
         radius = 0.5 * task["diameter_m"]
@@ -287,6 +253,8 @@ def run_sweep(tasks, out_path=None, workers=None, scheduler=None, resume=False, 
         inline = _Inline()
         submit, wait, close = inline.submit, inline.wait, (lambda: None)
     task_keys = {t["key"] for t in tasks}
+    if not todo:
+        seed = None              # resumed with every point on file: nothing to solve
     if seed is None and todo:
         first = (chains(todo) if chains else contiguous_chains(todo, n_workers))[0][0]
         seed = first

@@ -111,14 +111,3 @@ def test_continuation_chains_start_next_to_the_seed():
     assert all(np.allclose(np.abs(np.diff(c)), 0.125) for c in d if len(c) > 1)
     assert sorted(t["key"] for c in chains for t in c) == sorted(t["key"] for t in tasks)
 
-
-def test_half_step_lies_between_the_neighbour_and_the_point():
-    """The retry of a jumping step starts halfway: in N (rounded) or in the varied diameter;
-    there is none when the two are adjacent in N with equal diameters."""
-    from evtol_planner.ocp.problem import PlanRequest
-    req = PlanRequest(num_control_points=14, lift_rotor_diameter_m=3.2, cruise_rotor_diameter_m=4.25)
-    warm = {"control_points": 10, "lift_rotor_diameter_m": 3.2, "cruise_rotor_diameter_m": 4.125}
-    mid = S._half_step(req, warm)
-    assert (mid.num_control_points, mid.lift_rotor_diameter_m, mid.cruise_rotor_diameter_m) == (12, 3.2, 4.1875)
-    adjacent = PlanRequest(num_control_points=11, lift_rotor_diameter_m=3.2, cruise_rotor_diameter_m=4.125)
-    assert S._half_step(adjacent, warm) is None
