@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from evtol_planner.config import ConfigError, aircraft_from_dict, CONFIG_DIR, PAPER_CODE_CONFIG
 from evtol_planner.model.aircraft import evaluate_model
@@ -51,14 +51,27 @@ def _numeric_vs_casadi(ac, state, speeds):
 
 
 @settings(max_examples=30, deadline=None)
+@example(u=0.1, w=5.0, theta=0.0, q=0.0, h=0.0, lift=0.0, cruise=0.0)     # stopped rotors in descent
 @given(u=st.floats(0.1, 60), w=st.floats(-5, 5), theta=st.floats(-0.2, 0.2), q=st.floats(-0.5, 0.5),
        h=st.floats(0, 3000), lift=st.floats(0, 150), cruise=st.floats(0, 250))
 def test_backends_agree(paper_aircraft, default_aircraft, u, w, theta, q, h, lift, cruise):
+    """The numeric model and the CasADi node (at the numeric model's inflow angles) agree to
+    1e-9. Except where a station has no momentum solution (a stopped rotor in descent, w > 0):
+    the numeric model then uses blade-element loads without induction, which the CasADi form
+    cannot represent (its BEM residual is not zero there, so the optimizer's lifted BEM
+    constraint excludes such states, and the simulator's kernel hands them to the numeric model)."""
+    from evtol_planner.model.bem import momentum_solution_exists, station_geometry
     for ac in (paper_aircraft, default_aircraft):
         state = np.array([u, w, theta, q, 0.0, h])
         speeds = np.array([lift, 0.9 * lift, cruise])
         out, (xdot, power, residual, *_ ) = _numeric_vs_casadi(ac, state, speeds)
         assert np.all(np.isfinite(out.derivative))
+        exists = np.concatenate([momentum_solution_exists(speeds[0], -w, ac.lift_rotor, station_geometry(ac.lift_rotor)),
+                                 momentum_solution_exists(speeds[1], -w, ac.lift_rotor, station_geometry(ac.lift_rotor)),
+                                 momentum_solution_exists(speeds[2], u, ac.cruise_rotor, station_geometry(ac.cruise_rotor))])
+        if not exists.all():
+            assert w > 0 and np.all(np.abs(residual[~exists]) > 1e-6) and np.all(np.abs(residual[exists]) < 1e-8)
+            continue
         scale = np.abs(out.derivative) + 1e-6
         assert np.all(np.abs(xdot - out.derivative) <= 1e-9 * scale + 1e-12)
         assert np.all(np.abs(power - out.rotor_power_w) <= 1e-9 * np.abs(out.rotor_power_w) + 1e-9)
