@@ -224,7 +224,7 @@ def geometric_inflow_angle(omega_rad_s, axial_speed_m_s, geom: StationGeometry):
     ``aerodynamic_speed_rad_s``), per station."""
     omega = np.asarray(omega_rad_s, dtype=float)[..., None]
     vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
-    return np.arctan2(vx, aerodynamic_speed_rad_s(omega) * geom.r) + 0.0 * geom.r
+    return np.arctan2(vx, aerodynamic_speed_rad_s(omega) * geom.r)
 
 
 def momentum_solution_exists(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry):
@@ -241,7 +241,18 @@ def momentum_solution_exists(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: S
 def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,
                        tolerance_rad=1e-11, max_iterations=80, guess=None, guess_halfwidth_rad=0.02,
                        largest_root=False):
-    """The canonical root of R(φ) per station by a bracketed Illinois regula-falsi search,
+    """φ per station: ``inflow_angle_and_momentum`` without the mask."""
+    return inflow_angle_and_momentum(omega_rad_s, axial_speed_m_s, rotor, geom, tolerance_rad, max_iterations,
+                                     guess, guess_halfwidth_rad, largest_root)[0]
+
+
+def inflow_angle_and_momentum(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,
+                              tolerance_rad=1e-11, max_iterations=80, guess=None, guess_halfwidth_rad=0.02,
+                              largest_root=False):
+    """(φ, whether momentum theory has a solution) per station (the second is
+    ``momentum_solution_exists``, found by the same bracket search at no extra cost).
+
+    The canonical root of R(φ) per station by a bracketed Illinois regula-falsi search,
     vectorized.
 
     The root is the smallest φ in (0, π/2) (propeller/hover state; the first sign change on
@@ -336,18 +347,17 @@ def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Station
         phi = np.where(at_root, phi, 0.5 * (a + b))
     if np.any(no_root):
         phi = np.where(no_root, geometric_inflow_angle(omega_rad_s, axial_speed_m_s, geom), phi)
-    return phi
+    return phi, ~np.broadcast_to(no_root, np.shape(phi))
 
 
 def rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, density_kg_m3, radius_m=None, phi_guess=None) -> RotorLoads:
     """Numeric BEM of one rotor: thrust, torque, power P = QΩ and the station inflow angles."""
     geom = station_geometry(rotor, radius_m)
-    phi = solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor, geom, guess=phi_guess)
+    phi, exists = inflow_angle_and_momentum(omega_rad_s, axial_speed_m_s, rotor, geom, guess=phi_guess)
     omega = np.asarray(omega_rad_s, dtype=float)[..., None]
     vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
     rho = np.asarray(density_kg_m3, dtype=float)[..., None]
     dt, dq = station_loads(phi, omega, vx, rho, rotor, geom)
-    exists = momentum_solution_exists(omega_rad_s, axial_speed_m_s, rotor, geom)
     if not np.all(exists):
         dt_0, dq_0 = loads_without_induction(phi, omega, vx, rho, rotor, geom)
         dt, dq = np.where(exists, dt, dt_0), np.where(exists, dq, dq_0)
