@@ -168,16 +168,14 @@ def cmd_study(args):
 
     if not (math.isfinite(args.point_time_limit) and args.point_time_limit >= 0):
         from .ocp.problem import RequestError
-        raise RequestError("--point-time-limit", args.point_time_limit, "a finite number of seconds ≥ 0 (0: 90 s)")
+        raise RequestError("--point-time-limit", args.point_time_limit,
+                           f"a finite number of seconds ≥ 0 (0: {S.POINT_TIME_LIMIT_S:.0f} s)")
     setup = S.study_setup(args.kind, args.config, args.intervals, args.control_points, args.point_time_limit)
-    tasks, summary = setup["tasks"], setup["summary_fn"]
+    summary = setup["summary_fn"]
     out = args.json or f"recordings/study_{args.kind.replace('-', '_')}.json"
     records = S.run_sweep(out_path=out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
                           study=args.kind, **setup)
-    result = summary(records)
-    from .plan import atomic_write_text
-    atomic_write_text(out, json.dumps({"study": args.kind, "complete": len(records) == len(tasks),
-                                       "results": records, "summary": result}, indent=1))
+    result = summary(records)     # run_sweep has written it to ``out`` with the records
     if args.kind == "refinement":
         print(f"metric: {S.METRIC}")
         print(f"{'N':>4s} {'relative error':>15s} {'E [MJ]':>9s} {'ΔE vs datum':>12s}  status")
@@ -206,6 +204,8 @@ def cmd_study(args):
 
 
 def build_parser():
+    from .studies import POINT_TIME_LIMIT_S
+
     ap = argparse.ArgumentParser(prog="evtol-planner", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("plan", help="solve the minimum-energy transition")
@@ -258,7 +258,8 @@ def build_parser():
     w.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): run the sweep on that cluster")
     w.add_argument("--resume", action="store_true", help="skip the points already in the --json file")
     w.add_argument("--point-time-limit", type=float, default=0.0, metavar="S",
-                   help="seconds one point's solve may take before it is recorded as failed (default 90)")
+                   help="seconds one point's solve may take before it is recorded as failed "
+                        f"(default {POINT_TIME_LIMIT_S:.0f})")
     w.set_defaults(func=cmd_study)
     return ap
 

@@ -33,32 +33,6 @@ _CACHES = {}
 POINT_TIME_LIMIT_S = 90.0   # one sweep point's solve (all its attempts) before it is recorded as failed
 
 
-def _problem_cache(aircraft):
-    from .ocp.problem import ProblemCache
-    return ProblemCache(aircraft)
-
-
-def _request_of(task, ac):
-    from .ocp.problem import PlanRequest, resolve_request
-    return resolve_request(PlanRequest(num_control_points=task.get("control_points", 0),
-                                       intervals=task.get("intervals", 0),
-                                       lift_rotor_diameter_m=task.get("lift_rotor_diameter_m", 0.0),
-                                       cruise_rotor_diameter_m=task.get("cruise_rotor_diameter_m", 0.0)), ac)
-
-
-def _solve(cache, req, warm, deadline):
-    problem = cache.get(req)
-    z0 = multipliers = None
-    if warm is not None:
-        z0, multipliers = problem.warm_start_from(warm["control_points"], warm["z"], warm["multipliers"])
-    return problem.solve(req, initial_z=z0, initial_multipliers=multipliers,
-                         should_stop=lambda: time.perf_counter() > deadline)
-
-
-def _warm_of(sol):
-    return {"control_points": sol.request.num_control_points, "z": sol.z, "multipliers": sol.multipliers}
-
-
 def solve_point(task: dict, warm: dict | None = None):
     """One solve of a sweep (runs in a worker: a process of the pool or a Dask worker) →
     (record, warm start for the next point). ``warm`` is the previous point's optimum in its
@@ -66,16 +40,26 @@ def solve_point(task: dict, warm: dict | None = None):
     (TransitionProblem.warm_start_from). Built problems are kept per worker process, so a
     worker builds each structure once."""
     from .config import load_aircraft
+    from .ocp.problem import PlanRequest, ProblemCache, resolve_request
 
     key = task.get("config") or ""
     if key not in _CACHES:
-        _CACHES[key] = _problem_cache(load_aircraft(task.get("config") or None))
+        _CACHES[key] = ProblemCache(load_aircraft(task.get("config") or None))
     cache = _CACHES[key]
     ac = cache.aircraft
     t0 = time.perf_counter()
     limit = float(task.get("time_limit_s") or POINT_TIME_LIMIT_S)
     try:
-        sol = _solve(cache, _request_of(task, ac), warm, t0 + limit)
+        req = resolve_request(PlanRequest(num_control_points=task.get("control_points", 0),
+                                          intervals=task.get("intervals", 0),
+                                          lift_rotor_diameter_m=task.get("lift_rotor_diameter_m", 0.0),
+                                          cruise_rotor_diameter_m=task.get("cruise_rotor_diameter_m", 0.0)), ac)
+        problem = cache.get(req)
+        z0 = multipliers = None
+        if warm is not None:
+            z0, multipliers = problem.warm_start_from(warm["control_points"], warm["z"], warm["multipliers"])
+        sol = problem.solve(req, initial_z=z0, initial_multipliers=multipliers,
+                            should_stop=lambda: time.perf_counter() > t0 + limit)
     except Exception as exc:        # a failed point is a record, never the end of the sweep
         return dict(task, status=f"error: {exc}", success=False, wall_s=time.perf_counter() - t0), warm
     from .model.dynamics import transition_efficiency
@@ -92,7 +76,7 @@ def solve_point(task: dict, warm: dict | None = None):
         record["disk_loading_n_m2"] = sol.request.mass_kg * ac.gravity_m_s2 / (math.pi * radius**2)
     if not sol.success:
         return record, warm          # the next point starts from the last good optimum
-    return record, _warm_of(sol)
+    return record, {"control_points": sol.request.num_control_points, "z": sol.z, "multipliers": sol.multipliers}
 
 
 def refinement_tasks(control_points, config=None, intervals=0):
@@ -214,13 +198,14 @@ def run_sweep(tasks, out_path=None, workers=None, scheduler=None, resume=False, 
 
     seed_record = {}
 
-    def write():
+    def write(final=False):
         if out_path:
             records = [done[t["key"]] for t in tasks if t["key"] in done]
             payload = {"study": study, "complete": len(records) == len(tasks), "results": records}
             if seed_record:
                 payload["seed"] = seed_record
-            if summary_fn is not None and payload["complete"]:
+            # the summary once complete, and in the final file even when points are missing
+            if summary_fn is not None and (payload["complete"] or final):
                 payload["summary"] = summary_fn(records)
             atomic_write_text(out_path, json.dumps(payload, indent=1))
 
@@ -256,8 +241,7 @@ def run_sweep(tasks, out_path=None, workers=None, scheduler=None, resume=False, 
     if not todo:
         seed = None              # resumed with every point on file: nothing to solve
     if seed is None and todo:
-        first = (chains(todo) if chains else contiguous_chains(todo, n_workers))[0][0]
-        seed = first
+        seed = (chains(todo) if chains else contiguous_chains(todo, n_workers))[0][0]
     rest = [t for t in todo if seed is None or t["key"] != seed["key"]]
     chain_list = [c for c in (chains(rest) if chains else contiguous_chains(rest, n_workers)) if c]
     try:
@@ -282,7 +266,7 @@ def run_sweep(tasks, out_path=None, workers=None, scheduler=None, resume=False, 
                     pending[submit(solve_point, chain[i + 1], warm)] = (chain, i + 1)
     finally:
         close()
-    write()
+    write(final=True)
     return [done[t["key"]] for t in tasks if t["key"] in done]
 
 
