@@ -44,7 +44,7 @@ def cmd_plan(args):
             print(f"  iter {p.iteration:4d}  E = {p.objective / 1e6:9.4f} MJ  infeasibility = {p.constraint_violation:.2e}  "
                   f"({p.elapsed_s:.1f} s)", file=sys.stderr, flush=True)
 
-    solution = ProblemCache(aircraft).solve(req, on_progress=progress)
+    solution = ProblemCache(aircraft, rotor_model=args.rotor_model).solve(req, on_progress=progress)
     plan = plan_from_solution(solution, aircraft)
     _print_plan_summary(plan, aircraft)
     if args.json:
@@ -214,6 +214,9 @@ def build_parser():
     p.add_argument("--final-speed-m-s", type=float)
     p.add_argument("--transcription", choices=["collocation", "trapezoidal", "paper"], default="collocation")
     p.add_argument("--intervals", type=int, help="transcription intervals (default 60 collocation and trapezoidal / 30 paper)")
+    p.add_argument("--rotor-model", choices=["map", "lifted"], default="map",
+                   help="rotors in the NLP: 'map' (default), the BEM reduced exactly to c_T(ψ), c_Q(ψ) per rotor, or "
+                        "'lifted', every station's inflow angle an NLP variable (slower; the paper's march always uses it)")
     p.add_argument("--json"), p.add_argument("--csv"), p.add_argument("--plot")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_plan)

@@ -34,6 +34,7 @@ def plan_from_solution(solution, aircraft) -> dict:
                    "max_bem_residual": s.max_bem_residual, "attempts": list(s.attempts or []),
                    "off_branch_stations": s.off_branch_stations},
         "transcription": s.request.transcription,
+        "rotor_model": s.rotor_model,
         "intervals": s.request.intervals,
         "control_points": {g: s.control_points_rad_s[i].tolist() for i, g in enumerate(ROTOR_GROUPS)},
         "time_s": s.time_s.tolist(),

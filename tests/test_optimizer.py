@@ -33,7 +33,7 @@ def test_ipopt_converged_and_constraints_hold(solved):
     assert abs(sol.states[-1, 3]) < 1e-9                               # q_f = 0
     assert plan["final_speed_m_s"] >= 45.0 - 1e-6
     assert abs(p[-1, 0]) < 1e-3 and abs(p[-1, 1]) < 1e-3              # final lift power = 0
-    assert sol.max_bem_residual < 1e-6
+    assert sol.rotor_model == "map" and plan["rotor_model"] == "map"   # the default
     assert np.all(sol.rotor_speed_rad_s >= -1e-6)   # bound, within IPOPT bound tolerance
 
 
@@ -86,13 +86,18 @@ def test_bad_requests_name_the_field(paper_aircraft, field, value):
     assert field in str(exc.value) and "allowed range" in str(exc.value)
 
 
-def test_default_aircraft_plan_flies_as_planned_on_the_canonical_bem_root(default_aircraft):
-    """The stalling polar gives the cruise rotor several BEM roots at low speed: the optimizer
-    must stay on the one the numeric model finds, or the re-simulation drifts (measured before
-    the slope constraint and branch passes: −2 % final speed, +4 m altitude). 20 intervals."""
+@pytest.mark.parametrize("rotor_model", ["map", "lifted"])
+def test_default_aircraft_plan_flies_as_planned_on_the_canonical_bem_root(default_aircraft, rotor_model):
+    """The stalling polar gives the cruise rotor several BEM roots at low speed, and the
+    canonical one (the numeric model's) jumps where a stalled station's root ends in a fold.
+    The lifted NLP must stay on the canonical root (measured before the slope constraint and
+    branch passes: −2 % final speed, +4 m altitude); the map has it built in, its steps
+    smoothed. Either way the plan re-simulates through the full BEM. 20 intervals."""
     ac = default_aircraft
-    sol = ProblemCache(ac).solve(PlanRequest(intervals=20))
-    assert sol.success and sol.off_branch_stations == 0, sol.attempts
+    sol = ProblemCache(ac, rotor_model=rotor_model).solve(PlanRequest(intervals=20))
+    assert sol.success, sol.attempts
+    if rotor_model == "lifted":
+        assert sol.off_branch_stations == 0 and sol.max_bem_residual < 1e-6, sol.attempts
     plan = plan_from_solution(sol, ac)
     resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0], rtol=1e-7, atol=1e-7)
     cmp = compare(plan, resim, ac)

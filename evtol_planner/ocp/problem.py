@@ -35,6 +35,8 @@ from ..model.bem import (PHI_EPS, propeller_root_cells, aerodynamic_speed_rad_s,
                          solve_inflow_angle, station_geometry, station_loads)
 from ..model.dynamics import (RotorForces, horizontal_speed_m_s, rotor_axial_speeds_m_s, state_derivative,
                               total_power_w, transition_efficiency)
+from ..model.rotor_map import (advance_angle_rad, reference_speed_squared_m2_s2, rotor_map,
+                               thrust_from_coefficient_n, torque_from_coefficient_nm)
 from .separable import MemoizedNumeric, SeparableNLP
 from .splines import knot_fractions, natural_spline_matrix
 
@@ -43,6 +45,11 @@ from .splines import knot_fractions, natural_spline_matrix
 TRANSCRIPTIONS = ("collocation", "trapezoidal", "paper")
 DEFAULT_INTERVALS = {"collocation": 60, "trapezoidal": 60, "paper": 30}
 COLLOCATION_SCHEMES = ("collocation", "trapezoidal")
+# how the collocation NLP evaluates the rotors: "map", the BEM reduced exactly to c_T(ψ), c_Q(ψ)
+# per rotor (model/rotor_map.py: no inflow variables, the default), or "lifted", the inflow
+# angle of every station an NLP variable with eq 14 as a constraint (the paper's march always
+# uses "lifted")
+ROTOR_MODELS = ("map", "lifted")
 BEM_SLOPE_MIN = 0.05       # per rad, on the normalized residual R/√(V_tip² + V_x² + 1)
 WARM_MAX_ITERATIONS = 300   # IPOPT iterations of a warm-started solve before it is given up
 MAX_BRANCH_PASSES = 6      # re-solves that move the BEM inflow angles onto the canonical root
@@ -245,6 +252,72 @@ def build_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
     return ca.Function("point", [w, p, q], [y], ["w", "p", "q"], ["y"])
 
 
+MAP_DATA_ROWS = 7   # per rotor: ψ0, c_T, c_T', c_T'', c_Q, c_Q', c_Q''
+
+
+def build_map_node_function(aircraft: Aircraft) -> ca.Function:
+    """(state, Ω[3], p=[mass, R_lift, R_cruise], q = map data) → (ẋ, P per rotor[3], α, L,
+    T per rotor[3], Q per rotor[3], total power): the model at one point with every rotor
+    evaluated from its map (model/rotor_map.py), T = ρs²πR² c_T(ψ), Q = ρs²πR³ c_Q(ψ). The
+    coefficients enter as their second-order Taylor model about ψ0 (q, rows MAP_DATA_ROWS per
+    rotor): exact value, slope and curvature at ψ = ψ0, the current iterate."""
+    x = ca.SX.sym("state", 6)
+    omega = ca.SX.sym("omega", 3)
+    p = ca.SX.sym("p", 3)
+    q = ca.SX.sym("q", MAP_DATA_ROWS * 3)
+    rho = density_kg_m3(x[5], CASADI)
+    axial = rotor_axial_speeds_m_s(x[0], x[1])
+    radius = (p[1], p[1], p[2])
+    thrusts, torques, powers = [], [], []
+    for i in range(3):
+        psi0, ct, ct1, ct2, cq, cq1, cq2 = (q[MAP_DATA_ROWS * i + j] for j in range(MAP_DATA_ROWS))
+        d = advance_angle_rad(omega[i], axial[i], radius[i], CASADI) - psi0
+        s2 = reference_speed_squared_m2_s2(omega[i], axial[i], radius[i], CASADI)
+        thrust = thrust_from_coefficient_n(ct + d * (ct1 + 0.5 * d * ct2), rho, s2, radius[i])
+        torque = torque_from_coefficient_nm(cq + d * (cq1 + 0.5 * d * cq2), rho, s2, radius[i])
+        thrusts.append(thrust)
+        torques.append(torque)
+        powers.append(torque * omega[i])     # P = QΩ
+    forces = RotorForces(*thrusts, *powers)
+    xdot, extras = state_derivative(aircraft, [x[i] for i in range(6)], forces, mass_kg=p[0], ops=CASADI)
+    return ca.Function("map_node", [x, omega, p, q],
+                       [ca.vertcat(*xdot), ca.vertcat(*powers), extras["alpha_rad"], extras["lift_n"],
+                        ca.vertcat(*thrusts), ca.vertcat(*torques), total_power_w(aircraft, forces)],
+                       ["state", "omega", "p", "q"], ["xdot", "power", "alpha", "lift", "thrust", "torque", "total_power"])
+
+
+def build_map_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
+    """``build_point_function`` for the rotor-map model: w = [X/σ_x (6), Ω/σ_Ω (3), T/σ_T],
+    y = [T·ẋ/(2n)/σ_x (6), T·P_total/n/σ_E, P_lift,f/P_max, P_lift,r/P_max, P_cruise/P_max,
+    horizontal speed] (the same rows, without BEM residuals and slopes)."""
+    lim = aircraft.limits
+    w = ca.SX.sym("w", 6 + 3 + 1)
+    p = ca.SX.sym("p", 4)
+    q = ca.SX.sym("q", node.size1_in(3))
+    x = w[0:6] * ca.DM(STATE_SCALE)
+    omega = w[6:9] * SPEED_SCALE_RAD_S
+    duration = w[-1] * TIME_SCALE_S
+    xdot, power, *_, total_power = node(x, omega, p[:3], q)
+    y = ca.vertcat(duration * xdot * p[3] / 2 / ca.DM(STATE_SCALE),
+                   duration * total_power * p[3] / ENERGY_SCALE_J,
+                   power[0] / lim.lift_power_max_w, power[1] / lim.lift_power_max_w,
+                   power[2] / lim.cruise_power_max_w,
+                   horizontal_speed_m_s(x[0], x[1], x[2], CASADI))
+    return ca.Function("map_point", [w, p, q], [y], ["w", "p", "q"], ["y"])
+
+
+def rotor_map_data_numeric(maps, radii, states: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Map point data (MAP_DATA_ROWS·3 × M) at the points' advance angles: ``maps`` the three
+    rotors' RotorMaps, ``radii`` their tip radii, ``states`` (M × 6), ``omega`` (3 × M)."""
+    axial = rotor_axial_speeds_m_s(states[:, 0], states[:, 1])
+    rows = []
+    for i in range(3):
+        psi = advance_angle_rad(omega[i], axial[i], radii[i])
+        rows.append(psi)
+        rows.extend(maps[i].taylor_numeric(psi))
+    return np.vstack(rows)
+
+
 # ----------------------------------------------------------------------------------------------
 # Progress reporting and cancellation through IPOPT's intermediate callback
 # ----------------------------------------------------------------------------------------------
@@ -318,21 +391,28 @@ class Solution:
     attempts: list = None             # IPOPT status of each attempt (adaptive, then monotone)
     off_branch_stations: int = 0      # (point, station) pairs whose Φ is not the canonical BEM root
     multipliers: tuple = None         # (λ_z, λ_g) at the solution, for primal-dual warm starts
+    rotor_model: str = "map"          # how the NLP evaluated the rotors (ROTOR_MODELS)
 
 
 class TransitionProblem:
     """One NLP structure (aircraft, N, transcription, intervals), reusable across requests."""
 
-    def __init__(self, aircraft: Aircraft, num_control_points=8, transcription="collocation", intervals=None):
+    def __init__(self, aircraft: Aircraft, num_control_points=8, transcription="collocation", intervals=None,
+                 rotor_model="map"):
         if transcription not in TRANSCRIPTIONS:
             raise RequestError("transcription", transcription, f"one of {list(TRANSCRIPTIONS)}")
+        if rotor_model not in ROTOR_MODELS:
+            raise RequestError("rotor_model", rotor_model, f"one of {list(ROTOR_MODELS)}")
         t0 = time.perf_counter()
         self.aircraft = aircraft
         self.num_control_points = int(num_control_points)
         self.transcription = transcription
         self.intervals = int(intervals or DEFAULT_INTERVALS[transcription])
+        # the paper's march is one symbolic graph: it needs the BEM in closed form (lifted)
+        self.rotor_model = "lifted" if transcription == "paper" else rotor_model
         self.node = build_node_function(aircraft)
-        self.n_phi = self.node.size1_in(2)
+        self.n_phi = self.node.size1_in(2) if self.rotor_model == "lifted" else 0
+        self._map_cache = {}
         self._lock = threading.Lock()
         self._build()
         self.build_time_s = time.perf_counter() - t0
@@ -366,8 +446,14 @@ class TransitionProblem:
         nlp, extra_options, self.g_slices = (self._collocation_nlp() if collocation else self._paper_nlp())
         self.ng = nlp["g"].shape[0]
         self._callback = _IterationCallback(self.nz, self.ng, 4)
-        opts = {"ipopt": {"print_level": 0, "tol": 1e-8, "constr_viol_tol": 1e-8, "max_iter": 1500,
-                          "mu_strategy": "adaptive", "sb": "yes"},
+        ipopt = {"print_level": 0, "tol": 1e-8, "constr_viol_tol": 1e-8, "max_iter": 1500,
+                 "mu_strategy": "adaptive", "sb": "yes"}
+        if self.rotor_model == "map":
+            # LOQO's barrier rule instead of the quality-function search: for the map model
+            # 43 instead of 67 iterations on the nominal plan, and 2-8x faster over the study
+            # ranges (benchmarks/results/plan_options.txt); not measured for the lifted model
+            ipopt["mu_oracle"] = "loqo"
+        opts = {"ipopt": ipopt,
                 "print_time": False, "iteration_callback": self._callback,
                 "iteration_callback_ignore_errors": False, **extra_options}
         self.solver = ca.nlpsol("transition", "ipopt", nlp, opts)
@@ -388,6 +474,10 @@ class TransitionProblem:
                     # a warm start that has not converged by then is not near its optimum: the
                     # cold start from the initial guess is tried next (solve)
                     "max_iter": WARM_MAX_ITERATIONS}
+            if self.rotor_model == "map":
+                # measured on the nominal plan re-solved for 46 m/s: 47 iterations monotone
+                # against 55 adaptive (benchmarks/results/plan_options.txt)
+                warm["mu_strategy"] = "monotone"
             opts = dict(self._fallback_options, ipopt=dict(self._fallback_options["ipopt"], **warm))
             self._warm = ca.nlpsol("transition_warm", "ipopt", self._nlp, opts)
         return self._warm
@@ -417,7 +507,11 @@ class TransitionProblem:
         outputs y = (T/2n)·ẋ/σ_x, so only the coefficient lists differ."""
         ac, n, N, M = self.aircraft, self.intervals, self.num_control_points, self.M
         lay, n_phi = self.layout, self.n_phi
-        point = build_point_function(ac, build_node_function(ac, polar_data=True))
+        if self.rotor_model == "map":
+            self.map_node = build_map_node_function(ac)
+            point = build_map_point_function(ac, self.map_node)
+        else:
+            point = build_point_function(ac, build_node_function(ac, polar_data=True))
         ny = point.size1_out(0)
         Y_F, Y_E, Y_R, Y_P, Y_V, Y_S = 0, 6, 7, 7 + n_phi, 7 + n_phi + 3, 7 + n_phi + 4    # rows of y
         # w_k = [X_k, Ω_k, Φ_k, T] as positions in z
@@ -504,10 +598,31 @@ class TransitionProblem:
                                       numeric_point_data=self._numeric_point_data())
         return self.separable.nlp, self.separable.options(), slices
 
+    def rotor_maps(self, parameters):
+        """The three rotors' maps (front, rear, cruise) at the radii in the NLP parameters."""
+        key = (float(parameters[1]), float(parameters[2]))
+        if key not in self._map_cache:
+            lift = rotor_map(self.aircraft.lift_rotor, key[0])
+            self._map_cache[key] = (lift, lift, rotor_map(self.aircraft.cruise_rotor, key[1]))
+        return self._map_cache[key]
+
+    def _map_point_data(self, z, p):
+        """Map Taylor data (MAP_DATA_ROWS·3 × M) at the iterate z (numeric)."""
+        lay, M = self.layout, self.M
+        states = z[lay["offset_states"]:lay["offset_omega"]].reshape(M, 6) * STATE_SCALE
+        omega = z[lay["offset_omega"]:lay["offset_phi"]].reshape(M, 3).T * SPEED_SCALE_RAD_S
+        return rotor_map_data_numeric(self.rotor_maps(p), (p[1], p[1], p[2]), states, omega)
+
     def _point_data(self):
         """(z, p) → polar Taylor data: numeric callback for table polars (several times faster
-        than CasADi's bspline on MX), the symbolic form otherwise."""
+        than CasADi's bspline on MX), the symbolic form otherwise; rotor-map data (always
+        numeric) for the map model."""
         ac = self.aircraft
+        if self.rotor_model == "map":
+            z, p = ca.MX.sym("z", self.nz), ca.MX.sym("p", 4)
+            constant = ca.Function("map_data_constant", [z, p], [ca.MX.zeros(MAP_DATA_ROWS * 3, self.M)])
+            self._map_callback = MemoizedNumeric("rotor_map_data", self._map_point_data, constant)
+            return lambda z, p: self._map_callback(z, p)
         if all(hasattr(r.airfoil, "taylor_numeric") for r, _ in rotor_groups(ac)):
             # scipy's splines on all stations and points at once; held constant when
             # differentiating (zero derivatives: see separable.py)
@@ -520,6 +635,8 @@ class TransitionProblem:
 
     def _numeric_point_data(self):
         ac, lay = self.aircraft, self.layout
+        if self.rotor_model == "map":
+            return self._map_point_data
         if not all(hasattr(r.airfoil, "taylor_numeric") for r, _ in rotor_groups(ac)):
             return None
         return lambda z, p: polar_taylor_numeric(ac, z[lay["offset_phi"]:].reshape(self.M, self.n_phi).T)
@@ -582,6 +699,8 @@ class TransitionProblem:
         """z, p → energy, T, c, node states, Ω, P, α, L, max |BEM residual| (MX, mapped node)."""
         if self.transcription == "paper":
             return self._paper_outputs
+        if self.rotor_model == "map":
+            return self._map_outputs
         z, p = ca.MX.sym("z", self.nz), ca.MX.sym("p", 4)
         c, duration, X, omega, phi = self._split(z)
         M = self.M
@@ -589,6 +708,18 @@ class TransitionProblem:
         energy = duration / self.intervals * ca.mtimes(total, ca.DM(quadrature_weights(self.transcription, self.intervals)))
         return ca.Function("outputs", [z, p], [energy, duration, c, X, omega, power, alpha, lift,
                                                ca.mmax(ca.fabs(residual))])
+
+    def _map_outputs(self, z, p):
+        """``_outputs_function``'s values for the map model (numeric; BEM residual 0: there
+        is no inflow variable)."""
+        z, p = np.asarray(z, dtype=float).ravel(), np.asarray(p, dtype=float).ravel()
+        c, duration, X, omega, _ = (np.asarray(v) for v in self._split(ca.DM(z)))
+        M = self.M
+        q = self._map_point_data(z, p)
+        _, power, alpha, lift, _, _, total = (np.asarray(v) for v in self.map_node.map(M)(
+            X, omega, np.tile(p[:3, None], (1, M)), q))
+        energy = duration / self.intervals * total @ quadrature_weights(self.transcription, self.intervals)
+        return energy, duration, c, X, omega, power, alpha, lift, np.array(0.0)
 
     # -- bounds ---------------------------------------------------------------------------------
     def _bounds(self, req: PlanRequest):
@@ -659,12 +790,12 @@ class TransitionProblem:
         eval_states[:, 4] = np.concatenate([[0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(tau) * duration)])
         eval_states[:, 5] = req.altitude_m
         omega_eval = np.maximum(natural_spline_matrix(N, self.eval_fractions) @ c.T, 0.0)
-        phi = self._inflow_angles(ac, eval_states, omega_eval, rho)
         z = [np.ravel(c, order="F") / SPEED_SCALE_RAD_S, [duration / TIME_SCALE_S]]
         if self.layout["n_states"]:
             z.append(np.ravel(eval_states / STATE_SCALE, order="C"))
         z.append(np.ravel(omega_eval.T, order="F") / SPEED_SCALE_RAD_S)
-        z.append(np.ravel(phi, order="F"))
+        if self.n_phi:
+            z.append(np.ravel(self._inflow_angles(ac, eval_states, omega_eval, rho), order="F"))
         return np.concatenate(z)
 
     def _inflow_angles(self, ac, states, omega, rho):
@@ -728,7 +859,7 @@ class TransitionProblem:
                 # answer is the smallest (bem.solve_inflow_angle). Where the optimum sits on
                 # another branch, confine Φ below the next root and re-solve from there.
                 off_branch_stations = 0
-                for branch_pass in range(MAX_BRANCH_PASSES + 1):
+                for branch_pass in range(MAX_BRANCH_PASSES + 1 if self.n_phi else 0):
                     if not solver.stats().get("success"):
                         break
                     z = np.asarray(result["x"]).ravel()
@@ -815,7 +946,7 @@ class TransitionProblem:
             energy_j=float(energy.item()), duration_s=float(duration.item()), control_points_rad_s=c,
             time_s=self.state_fractions * float(duration.item()), states=node_states.T,
             rotor_speed_rad_s=omega[:, cols].T, power_w=power[:, cols].T, alpha_rad=alpha.ravel()[:len(cols)],
-            lift_n=lift.ravel(), max_bem_residual=float(max_res.item()), z=z)
+            lift_n=lift.ravel(), max_bem_residual=float(max_res.item()), z=z, rotor_model=self.rotor_model)
 
 
 def collocation_defects(transcription: str):
@@ -848,8 +979,11 @@ def quadrature_weights(transcription: str, intervals: int) -> np.ndarray:
 class ProblemCache:
     """Built problems by structure, so repeated requests only solve (thread-safe)."""
 
-    def __init__(self, aircraft: Aircraft):
+    def __init__(self, aircraft: Aircraft, rotor_model="map"):
+        if rotor_model not in ROTOR_MODELS:
+            raise RequestError("rotor_model", rotor_model, f"one of {list(ROTOR_MODELS)}")
         self.aircraft = aircraft
+        self.rotor_model = rotor_model
         self._problems = {}
         self._last_z = {}
         self._lock = threading.Lock()
@@ -858,7 +992,7 @@ class ProblemCache:
         key = (req.num_control_points, req.transcription, req.intervals)
         with self._lock:
             if key not in self._problems:
-                self._problems[key] = TransitionProblem(self.aircraft, *key)
+                self._problems[key] = TransitionProblem(self.aircraft, *key, rotor_model=self.rotor_model)
             return self._problems[key]
 
     def solve(self, request: PlanRequest, warm_start=True, on_progress=None, should_stop=None) -> Solution:

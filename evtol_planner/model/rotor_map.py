@@ -1,0 +1,173 @@
+"""Rotor maps: the BEM rotor of ``bem.py`` reduced, exactly, to two functions of one angle.
+
+In this model a rotor sees only its axial inflow V_x and its speed Ω (no edgewise flow), and
+the polar does not depend on Reynolds or Mach number. Eq 14 is then homogeneous in
+(V_x, V_θ = Ω_a r) (Ω_a: ``bem.aerodynamic_speed_rad_s``): every station's inflow angle φ depends
+on the ratio V_x/(Ω_a R) alone, and the loads of Table 2 scale with ρ and the square of the
+speeds. With the advance angle and reference speed
+
+    ψ = atan2(V_x, Ω_a R),        s² = V_x² + (Ω_a R)²,
+
+    T = ρ s² πR² c_T(ψ),          Q = ρ s² πR³ c_Q(ψ),          P = QΩ,
+
+for the canonical inflow solution of ``bem.rotor_loads`` (the ψ-form of the propeller's
+C_T(J), C_P(J), bounded for a stopped rotor where J is not). One rotor geometry is thus two
+curves on ψ ∈ (−π/2, π/2); the optimizer evaluates them instead of solving eq 14 at every
+station (``ocp/problem.py``, rotor model "map"), the simulator keeps the full BEM.
+
+The curves are tabulated from ``bem.rotor_loads`` itself on a fine grid and fitted by a
+least-squares cubic spline (C², as the optimizer needs). Where the canonical root jumps (a
+stalled inboard station's lower root ends in a fold, at low advance ratio) c_T and c_Q have
+steps; the fit smooths them over about one knot spacing. ``fit_error`` reports what that
+costs against the table, and re-simulation through the full BEM measures what it costs a plan.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .backend import NUMPY
+from .bem import Rotor, aerodynamic_speed_rad_s, rotor_loads
+
+PSI_LIMIT_RAD = 1.55          # tabulated range |ψ| ≤ 1.55: |V_x| ≤ 48 Ω_a R (Ω_a ≥ 1 rad/s)
+TABLE_STEP_RAD = 0.0025       # BEM samples
+KNOT_STEP_RAD = 0.01          # least-squares spline knots
+MAP_VERSION = 1               # part of the cache key: bump when the construction changes
+
+
+def advance_angle_rad(omega_rad_s, axial_speed_m_s, radius_m, ops=NUMPY):
+    """ψ = atan2(V_x, Ω_a R): 0 in hover, → ±π/2 as the rotor stops in an axial stream."""
+    return ops.arctan2(axial_speed_m_s, aerodynamic_speed_rad_s(omega_rad_s, ops) * radius_m)
+
+
+def reference_speed_squared_m2_s2(omega_rad_s, axial_speed_m_s, radius_m, ops=NUMPY):
+    """s² = V_x² + (Ω_a R)², the speed the loads scale with."""
+    return axial_speed_m_s**2 + (aerodynamic_speed_rad_s(omega_rad_s, ops) * radius_m) ** 2
+
+
+def thrust_from_coefficient_n(c_thrust, density_kg_m3, speed_squared, radius_m):
+    """T = ρ s² πR² c_T."""
+    return density_kg_m3 * speed_squared * np.pi * radius_m**2 * c_thrust
+
+
+def torque_from_coefficient_nm(c_torque, density_kg_m3, speed_squared, radius_m):
+    """Q = ρ s² πR³ c_Q."""
+    return density_kg_m3 * speed_squared * np.pi * radius_m**3 * c_torque
+
+
+def tabulate_coefficients(rotor: Rotor, radius_m: float, psi_rad: np.ndarray):
+    """(c_T, c_Q) at advance angles ψ from the numeric BEM (``bem.rotor_loads``), at a
+    reference speed where Ω ≥ the speed floor, so Ω_a = Ω and the scaling is exact."""
+    psi = np.asarray(psi_rad, dtype=float)
+    speed = np.maximum(100.0, 4.0 * radius_m / np.cos(psi))     # Ω = s cos ψ / R ≥ 4 rad/s
+    omega = speed * np.cos(psi) / radius_m
+    loads = rotor_loads(rotor, omega, speed * np.sin(psi), 1.0, radius_m=radius_m)
+    area = np.pi * radius_m**2
+    return loads.thrust_n / (speed**2 * area), loads.torque_nm / (speed**2 * area * radius_m)
+
+
+@dataclass(frozen=True, eq=False)
+class RotorMap:
+    """c_T(ψ), c_Q(ψ) of one rotor at tip radius ``radius_m``: the table and its C² fit."""
+
+    radius_m: float
+    psi_rad: np.ndarray            # table grid
+    thrust_coefficient: np.ndarray
+    torque_coefficient: np.ndarray
+    _splines: tuple = field(init=False, repr=False)
+
+    def __post_init__(self):
+        from scipy.interpolate import make_lsq_spline
+
+        psi = self.psi_rad
+        inner = np.arange(psi[0] + KNOT_STEP_RAD, psi[-1] - 0.5 * KNOT_STEP_RAD, KNOT_STEP_RAD)
+        knots = np.concatenate([[psi[0]] * 4, inner, [psi[-1]] * 4])
+        splines = tuple(make_lsq_spline(psi, values, knots, k=3)
+                        for values in (self.thrust_coefficient, self.torque_coefficient))
+        object.__setattr__(self, "_splines", splines)
+
+    def coefficients(self, psi_rad):
+        """(c_T, c_Q) of the fit at ψ (clamped to the table)."""
+        psi = np.clip(psi_rad, self.psi_rad[0], self.psi_rad[-1])
+        return self._splines[0](psi), self._splines[1](psi)
+
+    def taylor_numeric(self, psi_rad):
+        """(c_T, c_T', c_T'', c_Q, c_Q', c_Q'') at ψ: the optimizer's point data (slope and
+        curvature 0 outside the table, where the value is held)."""
+        psi = np.asarray(psi_rad, dtype=float)
+        inside = (psi >= self.psi_rad[0]) & (psi <= self.psi_rad[-1])
+        clamped = np.clip(psi, self.psi_rad[0], self.psi_rad[-1])
+        out = []
+        for spline in self._splines:
+            out += [spline(clamped), spline(clamped, 1) * inside, spline(clamped, 2) * inside]
+        return tuple(out)
+
+    def fit_error(self):
+        """(max |fit − table| of c_T, of c_Q), each relative to the table's largest |value|."""
+        c_t, c_q = self.coefficients(self.psi_rad)
+        return (float(np.max(np.abs(c_t - self.thrust_coefficient)) / np.max(np.abs(self.thrust_coefficient))),
+                float(np.max(np.abs(c_q - self.torque_coefficient)) / np.max(np.abs(self.torque_coefficient))))
+
+    def loads(self, omega_rad_s, axial_speed_m_s, density_kg_m3):
+        """(T, Q, P) from the fit, numeric."""
+        psi = advance_angle_rad(omega_rad_s, axial_speed_m_s, self.radius_m)
+        s2 = reference_speed_squared_m2_s2(omega_rad_s, axial_speed_m_s, self.radius_m)
+        c_t, c_q = self.coefficients(psi)
+        torque = torque_from_coefficient_nm(c_q, density_kg_m3, s2, self.radius_m)
+        return (thrust_from_coefficient_n(c_t, density_kg_m3, s2, self.radius_m), torque,
+                torque * np.asarray(omega_rad_s, dtype=float))
+
+
+def _cache_key(rotor: Rotor, radius_m: float) -> str:
+    """A digest of everything the map depends on: geometry, loss models, and the polar
+    sampled densely (so any change of the airfoil table changes the key)."""
+    alpha = np.linspace(-np.pi, np.pi, 1441)
+    cl, cd = rotor.airfoil.coefficients(alpha, NUMPY)
+    parts = [np.asarray(v, dtype=float).tobytes() for v in
+             (rotor.r_m, rotor.chord_m, rotor.twist_rad, cl, cd,
+              [rotor.blades, rotor.radius_m, rotor.hub_radius_m, radius_m, PSI_LIMIT_RAD, TABLE_STEP_RAD,
+               KNOT_STEP_RAD, MAP_VERSION])]
+    parts.append(f"{rotor.tip_loss}{rotor.hub_loss}{rotor.integration}".encode())
+    return hashlib.sha256(b"".join(parts)).hexdigest()[:20]
+
+
+_MAPS: dict = {}
+
+
+def rotor_map(rotor: Rotor, radius_m: float | None = None) -> RotorMap:
+    """The map of ``rotor`` at tip radius ``radius_m`` (default its own): from memory, else
+    from the on-disk cache (``ocp.compiled.cache_dir``), else tabulated now (~0.5 s) and cached
+    (written atomically)."""
+    from ..ocp.compiled import cache_dir
+
+    radius = float(rotor.radius_m if radius_m is None else radius_m)
+    key = _cache_key(rotor, radius)
+    if key in _MAPS:
+        return _MAPS[key]
+    path = cache_dir() / f"rotor_map_{key}.npz"
+    table = None
+    if path.exists() and os.environ.get("EVTOL_NO_MAP_CACHE") != "1":
+        try:
+            with np.load(path) as data:
+                table = (data["psi"], data["c_thrust"], data["c_torque"])
+        except (OSError, ValueError, KeyError):
+            table = None     # unreadable: rebuild it
+    if table is None:
+        psi = np.linspace(-PSI_LIMIT_RAD, PSI_LIMIT_RAD, int(round(2 * PSI_LIMIT_RAD / TABLE_STEP_RAD)) + 1)
+        c_t, c_q = tabulate_coefficients(rotor, radius, psi)
+        table = (psi, c_t, c_q)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as tmp:
+                np.savez(tmp, psi=psi, c_thrust=c_t, c_torque=c_q)
+            os.replace(tmp.name, path)
+        except OSError:
+            pass             # a read-only cache only costs the rebuild next time
+    result = RotorMap(radius, *table)
+    _MAPS[key] = result
+    return result
