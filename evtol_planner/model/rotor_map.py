@@ -20,6 +20,8 @@ least-squares cubic spline (C², as the optimizer needs). Where the canonical ro
 stalled inboard station's lower root ends in a fold, at low advance ratio) c_T and c_Q have
 steps; the fit smooths them over about one knot spacing. ``fit_error`` reports what that
 costs against the table, and re-simulation through the full BEM measures what it costs a plan.
+Power limits are imposed on an upper curve c_Q⁺ ≥ c_Q (the fit plus the envelope of where
+the table lies above it), so a plan at its power limit holds it on the top of a step too.
 """
 from __future__ import annotations
 
@@ -37,7 +39,8 @@ from .bem import Rotor, aerodynamic_speed_rad_s, rotor_loads
 PSI_LIMIT_RAD = 1.55          # tabulated range |ψ| ≤ 1.55: |V_x| ≤ 48 Ω_a R (Ω_a ≥ 1 rad/s)
 TABLE_STEP_RAD = 0.0025       # BEM samples
 KNOT_STEP_RAD = 0.01          # least-squares spline knots
-MAP_VERSION = 1               # part of the cache key: bump when the construction changes
+ENVELOPE_HALFWIDTH_RAD = 0.02  # c_Q⁺: window of the running maximum of the table above the fit
+MAP_VERSION = 1               # part of the cache key: bump when the table's construction changes
 
 
 def advance_angle_rad(omega_rad_s, axial_speed_m_s, radius_m, ops=NUMPY):
@@ -73,7 +76,8 @@ def tabulate_coefficients(rotor: Rotor, radius_m: float, psi_rad: np.ndarray):
 
 @dataclass(frozen=True, eq=False)
 class RotorMap:
-    """c_T(ψ), c_Q(ψ) of one rotor at tip radius ``radius_m``: the table and its C² fit."""
+    """c_T(ψ), c_Q(ψ) of one rotor at tip radius ``radius_m``: the table, its C² fit, and
+    the upper torque curve c_Q⁺ for power limits."""
 
     radius_m: float
     psi_rad: np.ndarray            # table grid
@@ -87,18 +91,35 @@ class RotorMap:
         psi = self.psi_rad
         inner = np.arange(psi[0] + KNOT_STEP_RAD, psi[-1] - 0.5 * KNOT_STEP_RAD, KNOT_STEP_RAD)
         knots = np.concatenate([[psi[0]] * 4, inner, [psi[-1]] * 4])
-        splines = tuple(make_lsq_spline(psi, values, knots, k=3)
-                        for values in (self.thrust_coefficient, self.torque_coefficient))
-        object.__setattr__(self, "_splines", splines)
+        from scipy.ndimage import maximum_filter1d
+
+        thrust, torque = (make_lsq_spline(psi, values, knots, k=3)
+                          for values in (self.thrust_coefficient, self.torque_coefficient))
+        # c_Q⁺ = fit + the running maximum (over ±ENVELOPE_HALFWIDTH_RAD) of the table's excess
+        # over the fit: ≈ the fit on smooth stretches (excess ~1e-6), the top of each step
+        # where c_Q steps (excess up to half the step). Refitting that rings a little at the
+        # plateaus' edges, so what is still below the table is added again (after 3 rounds
+        # it is nowhere below the table by more than 3e-5 of the largest |c_Q|)
+        window = 2 * int(round(ENVELOPE_HALFWIDTH_RAD / (psi[1] - psi[0]))) + 1
+        target, upper = torque(psi), torque
+        for _ in range(3):
+            shortfall = np.maximum(self.torque_coefficient - upper(psi), 0.0)
+            target = target + maximum_filter1d(shortfall, window, mode="nearest")
+            upper = make_lsq_spline(psi, target, knots, k=3)
+        object.__setattr__(self, "_splines", (thrust, torque, upper))
 
     def coefficients(self, psi_rad):
         """(c_T, c_Q) of the fit at ψ (clamped to the table)."""
         psi = np.clip(psi_rad, self.psi_rad[0], self.psi_rad[-1])
         return self._splines[0](psi), self._splines[1](psi)
 
+    def upper_torque_coefficient(self, psi_rad):
+        """c_Q⁺ at ψ (clamped to the table): the torque coefficient power limits are imposed on."""
+        return self._splines[2](np.clip(psi_rad, self.psi_rad[0], self.psi_rad[-1]))
+
     def taylor_numeric(self, psi_rad):
-        """(c_T, c_T', c_T'', c_Q, c_Q', c_Q'') at ψ: the optimizer's point data (slope and
-        curvature 0 outside the table, where the value is held)."""
+        """(c_T, c_T', c_T'', c_Q, c_Q', c_Q'', c_Q⁺, c_Q⁺', c_Q⁺'') at ψ: the optimizer's
+        point data (slope and curvature 0 outside the table, where the value is held)."""
         psi = np.asarray(psi_rad, dtype=float)
         inside = (psi >= self.psi_rad[0]) & (psi <= self.psi_rad[-1])
         clamped = np.clip(psi, self.psi_rad[0], self.psi_rad[-1])

@@ -252,15 +252,16 @@ def build_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
     return ca.Function("point", [w, p, q], [y], ["w", "p", "q"], ["y"])
 
 
-MAP_DATA_ROWS = 7   # per rotor: ψ0, c_T, c_T', c_T'', c_Q, c_Q', c_Q''
+MAP_DATA_ROWS = 10   # per rotor: ψ0, then value, slope, curvature of c_T, c_Q and c_Q⁺
 
 
 def build_map_node_function(aircraft: Aircraft) -> ca.Function:
     """(state, Ω[3], p=[mass, R_lift, R_cruise], q = map data) → (ẋ, P per rotor[3], α, L,
-    T per rotor[3], Q per rotor[3], total power): the model at one point with every rotor
-    evaluated from its map (model/rotor_map.py), T = ρs²πR² c_T(ψ), Q = ρs²πR³ c_Q(ψ). The
-    coefficients enter as their second-order Taylor model about ψ0 (q, rows MAP_DATA_ROWS per
-    rotor): exact value, slope and curvature at ψ = ψ0, the current iterate."""
+    T per rotor[3], Q per rotor[3], total power, P⁺ per rotor[3]): the model at one point with
+    every rotor evaluated from its map (model/rotor_map.py), T = ρs²πR² c_T(ψ), Q = ρs²πR³ c_Q(ψ),
+    and P⁺ = Ω ρs²πR³ c_Q⁺(ψ) ≥ P, the power the limits are imposed on. The coefficients enter
+    as their second-order Taylor models about ψ0 (q, rows MAP_DATA_ROWS per rotor): exact
+    value, slope and curvature at ψ = ψ0, the current iterate."""
     x = ca.SX.sym("state", 6)
     omega = ca.SX.sym("omega", 3)
     p = ca.SX.sym("p", 3)
@@ -268,28 +269,33 @@ def build_map_node_function(aircraft: Aircraft) -> ca.Function:
     rho = density_kg_m3(x[5], CASADI)
     axial = rotor_axial_speeds_m_s(x[0], x[1])
     radius = (p[1], p[1], p[2])
-    thrusts, torques, powers = [], [], []
+    thrusts, torques, powers, upper_powers = [], [], [], []
     for i in range(3):
-        psi0, ct, ct1, ct2, cq, cq1, cq2 = (q[MAP_DATA_ROWS * i + j] for j in range(MAP_DATA_ROWS))
+        psi0, *data = (q[MAP_DATA_ROWS * i + j] for j in range(MAP_DATA_ROWS))
         d = advance_angle_rad(omega[i], axial[i], radius[i], CASADI) - psi0
+        c_thrust, c_torque, c_torque_upper = (v + d * (v1 + 0.5 * d * v2) for v, v1, v2 in
+                                              (data[0:3], data[3:6], data[6:9]))
         s2 = reference_speed_squared_m2_s2(omega[i], axial[i], radius[i], CASADI)
-        thrust = thrust_from_coefficient_n(ct + d * (ct1 + 0.5 * d * ct2), rho, s2, radius[i])
-        torque = torque_from_coefficient_nm(cq + d * (cq1 + 0.5 * d * cq2), rho, s2, radius[i])
-        thrusts.append(thrust)
+        torque = torque_from_coefficient_nm(c_torque, rho, s2, radius[i])
+        thrusts.append(thrust_from_coefficient_n(c_thrust, rho, s2, radius[i]))
         torques.append(torque)
         powers.append(torque * omega[i])     # P = QΩ
+        upper_powers.append(torque_from_coefficient_nm(c_torque_upper, rho, s2, radius[i]) * omega[i])
     forces = RotorForces(*thrusts, *powers)
     xdot, extras = state_derivative(aircraft, [x[i] for i in range(6)], forces, mass_kg=p[0], ops=CASADI)
     return ca.Function("map_node", [x, omega, p, q],
                        [ca.vertcat(*xdot), ca.vertcat(*powers), extras["alpha_rad"], extras["lift_n"],
-                        ca.vertcat(*thrusts), ca.vertcat(*torques), total_power_w(aircraft, forces)],
-                       ["state", "omega", "p", "q"], ["xdot", "power", "alpha", "lift", "thrust", "torque", "total_power"])
+                        ca.vertcat(*thrusts), ca.vertcat(*torques), total_power_w(aircraft, forces),
+                        ca.vertcat(*upper_powers)],
+                       ["state", "omega", "p", "q"],
+                       ["xdot", "power", "alpha", "lift", "thrust", "torque", "total_power", "upper_power"])
 
 
 def build_map_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
     """``build_point_function`` for the rotor-map model: w = [X/σ_x (6), Ω/σ_Ω (3), T/σ_T],
     y = [T·ẋ/(2n)/σ_x (6), T·P_total/n/σ_E, P_lift,f/P_max, P_lift,r/P_max, P_cruise/P_max,
-    horizontal speed] (the same rows, without BEM residuals and slopes)."""
+    horizontal speed] (the same rows, without BEM residuals and slopes; the powers are the
+    upper P⁺ the limits hold on)."""
     lim = aircraft.limits
     w = ca.SX.sym("w", 6 + 3 + 1)
     p = ca.SX.sym("p", 4)
@@ -297,7 +303,7 @@ def build_map_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Functi
     x = w[0:6] * ca.DM(STATE_SCALE)
     omega = w[6:9] * SPEED_SCALE_RAD_S
     duration = w[-1] * TIME_SCALE_S
-    xdot, power, *_, total_power = node(x, omega, p[:3], q)
+    xdot, _, _, _, _, _, total_power, power = node(x, omega, p[:3], q)
     y = ca.vertcat(duration * xdot * p[3] / 2 / ca.DM(STATE_SCALE),
                    duration * total_power * p[3] / ENERGY_SCALE_J,
                    power[0] / lim.lift_power_max_w, power[1] / lim.lift_power_max_w,
@@ -716,7 +722,7 @@ class TransitionProblem:
         c, duration, X, omega, _ = (np.asarray(v) for v in self._split(ca.DM(z)))
         M = self.M
         q = self._map_point_data(z, p)
-        _, power, alpha, lift, _, _, total = (np.asarray(v) for v in self.map_node.map(M)(
+        _, power, alpha, lift, _, _, total, _ = (np.asarray(v) for v in self.map_node.map(M)(
             X, omega, np.tile(p[:3, None], (1, M)), q))
         energy = duration / self.intervals * total @ quadrature_weights(self.transcription, self.intervals)
         return energy, duration, c, X, omega, power, alpha, lift, np.array(0.0)
