@@ -2,7 +2,10 @@
 each optimum re-simulated with an adaptive integrator (DOP853, rtol 1e-8).
 
     .venv/bin/python benchmarks/reproduction.py [--out benchmarks/results/reproduction]
-        [--cases default:collocation,paper_code:paper,...]
+        [--cases default:collocation,default:collocation:lifted,paper_code:paper,...]
+
+A case is CONFIG:TRANSCRIPTION[:ROTOR_MODEL] (rotor model "map", the default, or "lifted"; the
+paper's march is always lifted); a lifted collocation case is named with a "_lifted" suffix.
 
 Writes OUT.json (every figure below), OUT.md (the table used in docs/reproduction.md) and
 docs/figures/<config>_<transcription>.png (Fig 3/4 style, plan solid, re-simulation dashed).
@@ -22,10 +25,11 @@ sys.path.insert(0, str(ROOT))
 
 PAPER = {"efficiency": 0.2467, "energy_j": 16.18e6, "duration_s": 13.49, "final_x_m": 356.0,
          "final_speed_m_s": 46.0, "max_theta_rad": 0.1}
-ALL_CASES = ["default:collocation", "default:trapezoidal", "paper_code:collocation", "paper_code:paper"]
+ALL_CASES = ["default:collocation", "default:collocation:lifted", "default:trapezoidal", "paper_code:collocation",
+             "paper_code:paper"]
 
 
-def run_case(cfg: str, transcription: str, figures: Path) -> dict:
+def run_case(cfg: str, transcription: str, figures: Path, rotor_model: str = "map") -> dict:
     from evtol_planner.config import DEFAULT_CONFIG, PAPER_CODE_CONFIG, load_aircraft
     from evtol_planner.ocp.problem import PlanRequest, ProblemCache
     from evtol_planner.ocp.resimulate import compare, resimulate, schedule_from_plan
@@ -34,7 +38,7 @@ def run_case(cfg: str, transcription: str, figures: Path) -> dict:
 
     ac = load_aircraft(DEFAULT_CONFIG if cfg == "default" else PAPER_CODE_CONFIG)
     t0 = time.perf_counter()
-    sol = ProblemCache(ac).solve(PlanRequest(transcription=transcription))
+    sol = ProblemCache(ac, rotor_model=rotor_model).solve(PlanRequest(transcription=transcription))
     wall = time.perf_counter() - t0
     plan = plan_from_solution(sol, ac)
     t1 = time.perf_counter()
@@ -42,7 +46,7 @@ def run_case(cfg: str, transcription: str, figures: Path) -> dict:
     resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], x0)
     resim_wall = time.perf_counter() - t1
     cmp = compare(plan, resim, ac)
-    name = f"{cfg}_{transcription}"
+    name = f"{cfg}_{transcription}" + ("_lifted" if rotor_model == "lifted" and transcription != "paper" else "")
     figures.mkdir(parents=True, exist_ok=True)
     plot_plan(plan, ac, figures / f"{name}.png", overlay=resim)
     write_json(plan, figures.parent.parent / "benchmarks" / "results" / f"plan_{name}.json")
@@ -100,8 +104,8 @@ def main():
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for case in args.cases.split(","):
-        cfg, transcription = case.split(":")
-        rows.append(run_case(cfg, transcription, ROOT / "docs" / "figures"))
+        cfg, transcription, *model = case.split(":")
+        rows.append(run_case(cfg, transcription, ROOT / "docs" / "figures", *model))
         # written after every case, so a stopped run keeps what it measured
         out.with_suffix(".json").write_text(json.dumps(rows, indent=1))
         out.with_suffix(".md").write_text(markdown(rows))

@@ -459,6 +459,9 @@ class TransitionProblem:
             # 43 instead of 67 iterations on the nominal plan, and 2-8x faster over the study
             # ranges (benchmarks/results/plan_options.txt); not measured for the lifted model
             ipopt["mu_oracle"] = "loqo"
+            # MUMPS with the QAMD ordering: 5.7 instead of 7.8 ms per iteration on this KKT
+            # system of ~2.5k rows (METIS, the default, pays off only on larger ones)
+            ipopt["mumps_pivot_order"] = 6
         opts = {"ipopt": ipopt,
                 "print_time": False, "iteration_callback": self._callback,
                 "iteration_callback_ignore_errors": False, **extra_options}
@@ -480,10 +483,6 @@ class TransitionProblem:
                     # a warm start that has not converged by then is not near its optimum: the
                     # cold start from the initial guess is tried next (solve)
                     "max_iter": WARM_MAX_ITERATIONS}
-            if self.rotor_model == "map":
-                # measured on the nominal plan re-solved for 46 m/s: 47 iterations monotone
-                # against 55 adaptive (benchmarks/results/plan_options.txt)
-                warm["mu_strategy"] = "monotone"
             opts = dict(self._fallback_options, ipopt=dict(self._fallback_options["ipopt"], **warm))
             self._warm = ca.nlpsol("transition_warm", "ipopt", self._nlp, opts)
         return self._warm
@@ -613,11 +612,16 @@ class TransitionProblem:
         return self._map_cache[key]
 
     def _map_point_data(self, z, p):
-        """Map Taylor data (MAP_DATA_ROWS·3 × M) at the iterate z (numeric)."""
-        lay, M = self.layout, self.M
-        states = z[lay["offset_states"]:lay["offset_omega"]].reshape(M, 6) * STATE_SCALE
-        omega = z[lay["offset_omega"]:lay["offset_phi"]].reshape(M, 3).T * SPEED_SCALE_RAD_S
-        return rotor_map_data_numeric(self.rotor_maps(p), (p[1], p[1], p[2]), states, omega)
+        """Map Taylor data (MAP_DATA_ROWS·3 × M) at the iterate z (numeric; memoized: the
+        point values and the derivative functions ask for it at the same iterate)."""
+        z, p = np.asarray(z, dtype=float), np.asarray(p, dtype=float)
+        key = z.tobytes() + p.tobytes()
+        if getattr(self, "_map_data_memo", (None,))[0] != key:
+            lay, M = self.layout, self.M
+            states = z[lay["offset_states"]:lay["offset_omega"]].reshape(M, 6) * STATE_SCALE
+            omega = z[lay["offset_omega"]:lay["offset_phi"]].reshape(M, 3).T * SPEED_SCALE_RAD_S
+            self._map_data_memo = (key, rotor_map_data_numeric(self.rotor_maps(p), (p[1], p[1], p[2]), states, omega))
+        return self._map_data_memo[1]
 
     def _point_data(self):
         """(z, p) → polar Taylor data: numeric callback for table polars (several times faster
@@ -844,8 +848,15 @@ class TransitionProblem:
                 solver = self.solver
                 args = dict(p=self.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
                 if initial_z is not None and initial_multipliers is not None:
-                    solver = self._warm_solver()
-                    result = solver(x0=z0, lam_x0=initial_multipliers[0], lam_g0=initial_multipliers[1], **args)
+                    if self.rotor_model == "map":
+                        # the map NLP re-solves fastest from the previous primal point alone,
+                        # with IPOPT's own start for the multipliers and barrier: 48–67
+                        # iterations for V_f 40/46/50 from the 45 m/s optimum, against 50–159
+                        # primal-dual (benchmarks/results/plan_options.txt)
+                        result = solver(x0=z0, **args)
+                    else:
+                        solver = self._warm_solver()
+                        result = solver(x0=z0, lam_x0=initial_multipliers[0], lam_g0=initial_multipliers[1], **args)
                     attempts.append("warm start: " + solver.stats().get("return_status"))
                     if not solver.stats().get("success") and not attempts[-1].endswith("User_Requested_Stop"):
                         # cold, from the initial guess (the warm point led IPOPT astray)
