@@ -456,8 +456,9 @@ class TransitionProblem:
                  "mu_strategy": "adaptive", "sb": "yes"}
         if self.rotor_model == "map":
             # LOQO's barrier rule instead of the quality-function search: for the map model
-            # 43 instead of 67 iterations on the nominal plan, and 2-8x faster over the study
-            # ranges (benchmarks/results/plan_options.txt); not measured for the lifted model
+            # 41 instead of 74 iterations on the nominal plan, 2.6x less time over eleven
+            # requests across the studies' ranges, and no spurious infeasibility at 60 m/s
+            # (benchmarks/results/plan_options.txt); not measured for the lifted model
             ipopt["mu_oracle"] = "loqo"
             # MUMPS with the QAMD ordering: 5.7 instead of 7.8 ms per iteration on this KKT
             # system of ~2.5k rows (METIS, the default, pays off only on larger ones)
