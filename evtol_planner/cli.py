@@ -177,16 +177,23 @@ def cmd_study(args):
                           study=args.kind, **setup)
     result = summary(records)     # run_sweep has written it to ``out`` with the records
     if args.kind == "refinement":
-        print(f"metric: {S.METRIC}")
-        print(f"{'N':>4s} {'relative error':>15s} {'E [MJ]':>9s} {'ΔE vs datum':>12s}  status")
+        print(f"metric (speed): {S.METRIC}")
+        print(f"metric (power): {S.POWER_METRIC}")
+        print(f"{'N':>4s} {'speed error':>12s} {'power error':>12s} {'E [MJ]':>9s} {'ΔE vs datum':>12s}  status")
+
+        def pct(r, key):
+            if r.get(key) is None:
+                return "datum" if r.get("success") and r.get("relative_error") is None else "–"
+            return f"{100 * r[key]:.3f} %"
+
         for r in records:
-            err = "datum" if r.get("relative_error") is None and r.get("success") else (
-                f"{100 * r['relative_error']:.3f} %" if r.get("relative_error") is not None else "–")
             de = f"{100 * r.get('energy_rel_diff', 0.0):+.3f} %" if r.get("success") else "–"
             e = f"{r['energy_j'] / 1e6:.4f}" if r.get("success") else "–"
-            print(f"{r['control_points']:4d} {err:>15s} {e:>9s} {de:>12s}  {r['status']}")
-        print(f"monotone decrease of the profile error: {'yes' if result.get('monotone') else 'no'}; "
-              f"of |ΔE|: {'yes' if result.get('energy_monotone') else 'no'}")
+            print(f"{r['control_points']:4d} {pct(r, 'relative_error'):>12s} {pct(r, 'power_relative_error'):>12s} "
+                  f"{e:>9s} {de:>12s}  {r['status']}")
+        yes = {True: "yes", False: "no", None: "–"}
+        print(f"monotone decrease of the speed-profile error: {yes[result.get('monotone')]}; of the power-profile "
+              f"error: {yes[result.get('power_monotone')]}; of |ΔE|: {yes[result.get('energy_monotone')]}")
         if args.plot:
             S.plot_refinement(records, args.plot)
     else:

@@ -8,7 +8,11 @@ the datum's (the finest N), divided by the L2 norm of the datum's profiles:
 
     e_N = ‖Ω_N(τ) − Ω_datum(τ)‖₂ / ‖Ω_datum(τ)‖₂        (all three rotors stacked)
 
-plus the relative difference in E. Disk loading DL = m g / (π r²) of the varied rotor.
+plus the relative difference in E, and the same L2 measure on the three rotors' shaft-power
+profiles (``power_relative_error``): the optimum is flat in directions that cost no power (a lift
+rotor turning slowly after it has handed over to the wing draws ~0 W at any speed, P ∝ Ω³), so
+rotor speeds there are nearly free, while the power profiles are what the energy integrates.
+Disk loading DL = m g / (π r²) of the varied rotor.
 """
 from __future__ import annotations
 
@@ -23,6 +27,8 @@ import numpy as np
 
 METRIC = ("L2 norm over normalized time tau = t/T (1001 points) of the difference of the three "
           "rotor-speed profiles from the datum's (finest N), relative to the datum's L2 norm")
+POWER_METRIC = ("the same L2 measure on the three rotors' shaft-power profiles (one rotor of each group, "
+                "linear between model points)")
 DIAMETERS = {"cruise": np.round(np.arange(2.625, 4.25 + 1e-9, 0.125), 3),
              "lift": np.round(np.arange(2.625, 4.5 + 1e-9, 0.125), 3)}
 PAPER_SENSITIVITY = {"cruise": 1.0, "lift": 0.5}   # % change in η per 10 % change in disk area
@@ -34,11 +40,14 @@ POINT_TIME_LIMIT_S = 90.0   # one sweep point's solve (all its attempts) before 
 
 
 def solve_point(task: dict, warm: dict | None = None):
-    """One solve of a sweep (runs in a worker: a process of the pool or a Dask worker) →
+    """One point of a sweep (runs in a worker: a process of the pool or a Dask worker) →
     (record, warm start for the next point). ``warm`` is the previous point's optimum in its
-    chain, its neighbour: a primal-dual warm start, across a change of N too
-    (TransitionProblem.warm_start_from). Built problems are kept per worker process, so a
-    worker builds each structure once."""
+    chain, its neighbour: a warm start, across a change of N too
+    (TransitionProblem.warm_start_from). The NLP has several local optima of nearly equal
+    energy, so a warm-started point is also solved from the initial guess and the lower
+    successful energy is kept (``starts`` in the record lists both): the sweep then compares
+    the best optimum found at every point instead of whichever basin the chain fell into.
+    Built problems are kept per worker process, so a worker builds each structure once."""
     from .config import load_aircraft
     from .ocp.problem import PlanRequest, ProblemCache, resolve_request
 
@@ -55,13 +64,20 @@ def solve_point(task: dict, warm: dict | None = None):
                                           lift_rotor_diameter_m=task.get("lift_rotor_diameter_m", 0.0),
                                           cruise_rotor_diameter_m=task.get("cruise_rotor_diameter_m", 0.0)), ac)
         problem = cache.get(req)
-        z0 = multipliers = None
+        starts = [("initial guess", None, None)]
         if warm is not None:
-            z0, multipliers = problem.warm_start_from(warm["control_points"], warm["z"], warm["multipliers"])
-        sol = problem.solve(req, initial_z=z0, initial_multipliers=multipliers,
-                            should_stop=lambda: time.perf_counter() > t0 + limit)
+            starts.insert(0, ("neighbour", *problem.warm_start_from(warm["control_points"], warm["z"],
+                                                                    warm["multipliers"])))
+        solutions = []
+        for name, z0, multipliers in starts:
+            if solutions and time.perf_counter() > t0 + limit:
+                break
+            solutions.append((name, problem.solve(req, initial_z=z0, initial_multipliers=multipliers,
+                                                  should_stop=lambda: time.perf_counter() > t0 + limit)))
     except Exception as exc:        # a failed point is a record, never the end of the sweep
         return dict(task, status=f"error: {exc}", success=False, wall_s=time.perf_counter() - t0), warm
+    succeeded = [(n, s) for n, s in solutions if s.success]
+    start, sol = min(succeeded, key=lambda ns: ns[1].energy_j) if succeeded else solutions[0]
     from .model.dynamics import transition_efficiency
     eff = float(transition_efficiency(sol.request.mass_kg, ac.gravity_m_s2, sol.states[0], sol.states[-1], sol.energy_j))
     status = sol.status
@@ -69,8 +85,13 @@ def solve_point(task: dict, warm: dict | None = None):
         status = f"time limit ({limit:.0f} s) reached: {' → '.join(sol.attempts or [])}"
     record = dict(task, status=status, success=sol.success, energy_j=sol.energy_j, efficiency=eff,
                   duration_s=sol.duration_s, iterations=sol.iterations, wall_s=time.perf_counter() - t0,
-                  warm_started=warm is not None, attempts=list(sol.attempts or []),
+                  warm_started=warm is not None, start=start, attempts=list(sol.attempts or []),
+                  starts=[{"start": n, "status": s.status, "energy_j": s.energy_j, "iterations": s.iterations}
+                          for n, s in solutions],
                   control_points_rad_s=sol.control_points_rad_s.tolist())
+    if "rotor" not in task:         # refinement: the power profiles for its second metric
+        record["time_fraction"] = (sol.time_s / sol.duration_s).tolist()
+        record["power_w"] = sol.power_w.T.tolist()
     if "rotor" in task:
         radius = 0.5 * task["diameter_m"]
         record["disk_loading_n_m2"] = sol.request.mass_kg * ac.gravity_m_s2 / (math.pi * radius**2)
@@ -279,26 +300,44 @@ def _profiles(record, tau):
     return np.maximum(natural_spline_matrix(cp.shape[1], tau) @ cp.T, 0.0)   # (len τ, 3)
 
 
+def _power_profiles(record, tau):
+    if "power_w" not in record:
+        return None
+    frac = np.asarray(record["time_fraction"])
+    return np.stack([np.interp(tau, frac, p) for p in record["power_w"]], -1)     # (len τ, 3)
+
+
+def _relative_l2(candidate, reference):
+    return float(np.linalg.norm(candidate - reference) / np.linalg.norm(reference))
+
+
 def refinement_summary(records):
     ok = [r for r in records if r.get("success")]
     if not ok:
         return {"metric": METRIC, "monotone": None}
     datum = max(ok, key=lambda r: r["control_points"])
     tau = np.linspace(0.0, 1.0, 1001)
-    ref = _profiles(datum, tau)
+    ref, ref_power = _profiles(datum, tau), _power_profiles(datum, tau)
     for r in records:
         if not r.get("success"):
-            r["relative_error"] = None
+            r["relative_error"] = r["power_relative_error"] = None
             continue
-        r["relative_error"] = None if r is datum else float(np.linalg.norm(_profiles(r, tau) - ref) / np.linalg.norm(ref))
+        power = _power_profiles(r, tau)
+        r["relative_error"] = None if r is datum else _relative_l2(_profiles(r, tau), ref)
+        r["power_relative_error"] = (None if r is datum or power is None or ref_power is None
+                                     else _relative_l2(power, ref_power))
         r["energy_rel_diff"] = (r["energy_j"] - datum["energy_j"]) / datum["energy_j"]
     others = [r for r in sorted(ok, key=lambda r: r["control_points"]) if r is not datum]
-    errors = [r["relative_error"] for r in others]
-    energy = [abs(r["energy_rel_diff"]) for r in others]
-    monotone = all(a >= b for a, b in zip(errors, errors[1:]))
-    return {"metric": METRIC, "datum_control_points": datum["control_points"], "monotone": bool(monotone),
-            "energy_monotone": bool(all(a >= b for a, b in zip(energy, energy[1:]))),
-            "errors": {r["key"]: r["relative_error"] for r in records}}
+
+    def decreasing(values):
+        return None if None in values else bool(all(a >= b for a, b in zip(values, values[1:])))
+
+    return {"metric": METRIC, "power_metric": POWER_METRIC, "datum_control_points": datum["control_points"],
+            "monotone": decreasing([r["relative_error"] for r in others]),
+            "power_monotone": decreasing([r["power_relative_error"] for r in others]),
+            "energy_monotone": decreasing([abs(r["energy_rel_diff"]) for r in others]),
+            "errors": {r["key"]: r["relative_error"] for r in records},
+            "power_errors": {r["key"]: r.get("power_relative_error") for r in records}}
 
 
 def disk_loading_summary(records):
@@ -322,6 +361,8 @@ def plot_refinement(records, path):
     fig, ax = plt.subplots(figsize=(6, 4))
     n = [r["control_points"] for r in rs]
     ax.semilogy(n, [100 * r["relative_error"] for r in rs], "o-", label="rotor-speed profiles (L2, stated metric)")
+    if all(r.get("power_relative_error") for r in rs):
+        ax.semilogy(n, [100 * r["power_relative_error"] for r in rs], "^-", label="rotor-power profiles (L2)")
     ax.semilogy(n, [100 * abs(r["energy_rel_diff"]) for r in rs], "s--", label="energy |E − E_datum| / E_datum")
     ax.set_xlabel("control points N")
     ax.set_ylabel("relative difference vs finest N [%]")

@@ -111,3 +111,60 @@ def test_continuation_chains_start_next_to_the_seed():
     assert all(np.allclose(np.abs(np.diff(c)), 0.125) for c in d if len(c) > 1)
     assert sorted(t["key"] for c in chains for t in c) == sorted(t["key"] for t in tasks)
 
+
+
+def test_refinement_power_error_is_the_stated_relative_l2_norm():
+    """By hand, the power metric: constant power profiles p and 1.2 p (on different time
+    grids) differ by 0.2; a record without power profiles has none."""
+    datum = {"key": "N=6", "control_points": 6, "success": True, "energy_j": 2.0,
+             "control_points_rad_s": np.full((3, 6), 100.0).tolist(),
+             "time_fraction": [0.0, 0.5, 1.0], "power_w": [[5e4] * 3, [5e4] * 3, [4e5] * 3]}
+    other = {"key": "N=4", "control_points": 4, "success": True, "energy_j": 2.2,
+             "control_points_rad_s": np.full((3, 4), 110.0).tolist(),
+             "time_fraction": [0.0, 0.25, 0.75, 1.0], "power_w": [[6e4] * 4, [6e4] * 4, [4.8e5] * 4]}
+    summary = S.refinement_summary([other, datum])
+    assert other["power_relative_error"] == pytest.approx(0.2, rel=1e-12)
+    assert summary["power_monotone"] is True and summary["power_errors"]["N=4"] == pytest.approx(0.2)
+    bare = {k: v for k, v in other.items() if k not in ("time_fraction", "power_w", "power_relative_error")}
+    assert S.refinement_summary([bare, datum])["power_monotone"] is None
+
+
+def test_a_warm_started_point_keeps_the_lower_energy_of_its_two_starts(default_aircraft, monkeypatch):
+    """solve_point solves a warm-started point from its neighbour and from the initial guess
+    and keeps the lower successful energy, listing both (stub problem: energies chosen so that
+    each start wins once; a failed start never wins)."""
+    from types import SimpleNamespace
+
+    def solution(energy, success=True):
+        return SimpleNamespace(success=success, status="Solve_Succeeded" if success else "Infeasible_Problem_Detected",
+                               energy_j=energy, duration_s=10.0, iterations=5, attempts=[],
+                               request=SimpleNamespace(mass_kg=default_aircraft.mass_kg, num_control_points=4),
+                               states=np.array([[0.1, 0, 0, 0, 0, 100.0], [45.0, 0, 0, 0, 300.0, 100.0]]),
+                               control_points_rad_s=np.zeros((3, 4)), time_s=np.array([0.0, 10.0]),
+                               power_w=np.zeros((2, 3)), z=np.array([energy]), multipliers=None)
+
+    class StubProblem:
+        def __init__(self, energies):
+            self.energies = energies
+
+        def warm_start_from(self, n, z, multipliers):
+            return z, multipliers
+
+        def solve(self, req, initial_z=None, initial_multipliers=None, should_stop=None):
+            return self.energies["neighbour" if initial_z is not None else "initial guess"]
+
+    task = {"key": "N=4", "control_points": 4}
+    warm = {"control_points": 4, "z": np.array([1.0]), "multipliers": None}
+    for energies, expected in (({"neighbour": solution(3.0), "initial guess": solution(2.0)}, "initial guess"),
+                               ({"neighbour": solution(2.0), "initial guess": solution(3.0)}, "neighbour"),
+                               ({"neighbour": solution(3.0), "initial guess": solution(1.0, success=False)}, "neighbour")):
+        stub = SimpleNamespace(aircraft=default_aircraft, get=lambda req, e=energies: StubProblem(e))
+        monkeypatch.setitem(S._CACHES, "", stub)
+        record, next_warm = S.solve_point(task, warm)
+        assert record["start"] == expected and record["success"]
+        assert [s["start"] for s in record["starts"]] == ["neighbour", "initial guess"]
+        assert record["energy_j"] == min(s.energy_j for s in energies.values() if s.success)
+        assert next_warm["z"][0] == record["energy_j"]
+    # the seed (no neighbour) has a single start
+    record, _ = S.solve_point(task, None)
+    assert [s["start"] for s in record["starts"]] == ["initial guess"]
