@@ -70,7 +70,8 @@ def solve_point(task: dict, warm: dict | None = None):
                                                                     warm["multipliers"])))
         solutions = []
         for name, z0, multipliers in starts:
-            if solutions and time.perf_counter() > t0 + limit:
+            # (a warm start that failed has already been retried from the initial guess)
+            if solutions and (time.perf_counter() > t0 + limit or len(solutions[-1][1].attempts or []) > 1):
                 break
             solutions.append((name, problem.solve(req, initial_z=z0, initial_multipliers=multipliers,
                                                   should_stop=lambda: time.perf_counter() > t0 + limit)))

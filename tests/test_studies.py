@@ -165,6 +165,14 @@ def test_a_warm_started_point_keeps_the_lower_energy_of_its_two_starts(default_a
         assert [s["start"] for s in record["starts"]] == ["neighbour", "initial guess"]
         assert record["energy_j"] == min(s.energy_j for s in energies.values() if s.success)
         assert next_warm["z"][0] == record["energy_j"]
-    # the seed (no neighbour) has a single start
+    # the seed (no neighbour) has a single start; so has a point whose warm start failed and
+    # was retried from the initial guess inside the solve
     record, _ = S.solve_point(task, None)
     assert [s["start"] for s in record["starts"]] == ["initial guess"]
+    retried = solution(2.5)
+    retried.attempts = ["warm start: Maximum_Iterations_Exceeded", "Solve_Succeeded"]
+    stub = SimpleNamespace(aircraft=default_aircraft,
+                           get=lambda req: StubProblem({"neighbour": retried, "initial guess": solution(1.0)}))
+    monkeypatch.setitem(S._CACHES, "", stub)
+    record, _ = S.solve_point(task, warm)
+    assert [s["start"] for s in record["starts"]] == ["neighbour"] and record["energy_j"] == 2.5

@@ -488,6 +488,15 @@ class TransitionProblem:
             self._warm = ca.nlpsol("transition_warm", "ipopt", self._nlp, opts)
         return self._warm
 
+    def _primal_warm_solver(self):
+        """The map NLP's re-solve: IPOPT's own start from a previous primal point (faster
+        here than a primal-dual start, see ``solve``), given up after WARM_MAX_ITERATIONS."""
+        if getattr(self, "_primal_warm", None) is None:
+            opts = dict(self._fallback_options,
+                        ipopt=dict(self._fallback_options["ipopt"], max_iter=WARM_MAX_ITERATIONS))
+            self._primal_warm = ca.nlpsol("transition_primal_warm", "ipopt", self._nlp, opts)
+        return self._primal_warm
+
     def _fallback_solver(self):
         if self._fallback is None:
             opts = dict(self._fallback_options, ipopt=dict(self._fallback_options["ipopt"], mu_strategy="monotone"))
@@ -854,6 +863,7 @@ class TransitionProblem:
                         # with IPOPT's own start for the multipliers and barrier: 48–67
                         # iterations for V_f 40/46/50 from the 45 m/s optimum, against 50–159
                         # primal-dual (benchmarks/results/plan_options.txt)
+                        solver = self._primal_warm_solver()
                         result = solver(x0=z0, **args)
                     else:
                         solver = self._warm_solver()
