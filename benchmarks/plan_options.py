@@ -46,6 +46,16 @@ def run(solver, **args):
     return wall, stats["iter_count"], stats["return_status"], float(result["f"]) * 1e7, result
 
 
+def cell(wall, iterations, status, energy):
+    return f"{wall:5.3f} s {iterations:4d} it {status[:14]:14s} E {energy / 1e6:7.3f} MJ"
+
+
+def print_totals(columns, totals, product):
+    print("  columns: " + " | ".join(columns))
+    print("  total: " + ", ".join(f"{name} {t:.2f} s ({t / totals[product]:.2f}× the product's)"
+                                  for name, t in totals.items()))
+
+
 def main():
     from evtol_planner.config import load_aircraft
     from evtol_planner.model.rotor_map import rotor_map
@@ -66,11 +76,9 @@ def main():
         for name, extra in COLD.items():
             wall, it, status, energy, _ = run(solver_with(problem, problem._fallback_options, extra), **args)
             totals[name] += wall
-            cells.append(f"{wall:5.2f} s {it:4d} it {status[:14]:14s} E {energy / 1e6:7.3f} MJ")
+            cells.append(cell(wall, it, status, energy))
         print(f"  {json.dumps(case):34s} " + " | ".join(cells))
-    print("  columns: " + " | ".join(COLD))
-    product = totals["adaptive (LOQO), the product's"]
-    print("  total: " + ", ".join(f"{name} {t:.1f} s ({t / product:.2f}× the product's)" for name, t in totals.items()))
+    print_totals(COLD, totals, "adaptive (LOQO), the product's")
 
     problem = problems[8]
     req = resolve_request(PlanRequest(), ac)
@@ -95,11 +103,9 @@ def main():
                 args.update(lam_x0=solution.multipliers[0], lam_g0=solution.multipliers[1])
             wall, it, status, energy, _ = min((run(solver, **args) for _ in range(3)), key=lambda r: r[0])
             totals[name] += wall
-            cells.append(f"{wall:5.3f} s {it:4d} it {status[:14]:14s} E {energy / 1e6:7.3f} MJ")
+            cells.append(cell(wall, it, status, energy))
         print(f"  V_f {speed:4.0f} m/s  " + " | ".join(cells))
-    print("  columns: " + " | ".join(warm))
-    product = totals["primal only, the product's"]
-    print("  total: " + ", ".join(f"{name} {t:.2f} s ({t / product:.2f}×)" for name, t in totals.items()))
+    print_totals(warm, totals, "primal only, the product's")
 
 
 if __name__ == "__main__":

@@ -154,9 +154,12 @@ def test_burst_of_setpoints_all_taken_and_recorded(peer):
               f"timing reports {timing[-1]}")
         assert accepted() == burst + 1
         assert int(timing[-1]["setpoints_rejected"]) == 0
-        # a tick that ran > 50 ms re-anchors (an "overrun"): measured 1 under this burst, while
-        # sim time still kept within 1 % of the wall clock (asserted next)
-        assert int(timing[-1]["overruns"]) <= 10
+        # a tick that ran > 50 ms re-anchors (an "overrun"). With this process's publisher busy
+        # on one of the two cores and the recorder on the other, the OS now and then holds the
+        # sim off for that long: 1 (session 5) to 36 in 32 s (session 6, old and new code
+        # alike: the count follows the machine's load). An executor blocked by the sim's own
+        # work would overrun on every tick, ~20 per second: the bound separates the two.
+        assert int(timing[-1]["overruns"]) <= 2 * wall
         assert float(timing[-1]["step_cost_s"]) < float(timing[-1]["step_budget_s"])
         assert abs(sim_advance - wall) < 0.1 * wall + 0.2
     finally:

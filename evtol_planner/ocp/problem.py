@@ -3,11 +3,15 @@ IPOPT through CasADi.
 
 Read in the order of the math:
   variables     spline control points c (3×N), transition time T, states X at the nodes
-                (collocation only), BEM inflow angles Φ at every station and model evaluation;
-  dynamics      trapezoidal collocation defects X_{k+1} − X_k − Δt/2 (f_k + f_{k+1}) = 0
-                (``collocation``), or the paper's explicit-midpoint time march (``paper``);
-                BEM residual R(Φ) = 0 (eq 14) at every station and evaluation ("lifted" BEM);
-  constraints   0 ≤ P_lift ≤ P_lift,max per rotor, 0 ≤ P_cruise ≤ P_cruise,max, Ω ≥ 0,
+                (collocation only), and with the "lifted" rotor model the BEM inflow angles Φ
+                at every station and model evaluation (the default "map" model evaluates each
+                rotor from its map c_T(ψ), c_Q(ψ) instead, model/rotor_map.py);
+  dynamics      Hermite–Simpson collocation defects (``collocation``, the default; see
+                ``collocation_defects``), trapezoidal ones X_{k+1} − X_k − Δt/2 (f_k + f_{k+1}) = 0
+                (``trapezoidal``), or the paper's explicit-midpoint time march (``paper``);
+                lifted: BEM residual R(Φ) = 0 (eq 14) at every station and evaluation;
+  constraints   0 ≤ P_lift ≤ P_lift,max per rotor, 0 ≤ P_cruise ≤ P_cruise,max (map: on the
+                upper power P⁺ ≥ P, see ``build_map_node_function``), Ω ≥ 0,
                 |θ| ≤ θ_max, h_f = h_0, ẋ_f ≥ V_f, q_f = 0, P_lift,f = 0, and the altitude
                 band |h − h_0| ≤ Δh of the paper's code (without it the optimum dives and climbs
                 back, trading height for energy: not a constant-altitude transition);
@@ -626,12 +630,14 @@ class TransitionProblem:
         point values and the derivative functions ask for it at the same iterate)."""
         z, p = np.asarray(z, dtype=float), np.asarray(p, dtype=float)
         key = z.tobytes() + p.tobytes()
-        if getattr(self, "_map_data_memo", (None,))[0] != key:
+        memo = getattr(self, "_map_data_memo", None)
+        if memo is None or memo[0] != key:
             lay, M = self.layout, self.M
             states = z[lay["offset_states"]:lay["offset_omega"]].reshape(M, 6) * STATE_SCALE
             omega = z[lay["offset_omega"]:lay["offset_phi"]].reshape(M, 3).T * SPEED_SCALE_RAD_S
-            self._map_data_memo = (key, rotor_map_data_numeric(self.rotor_maps(p), (p[1], p[1], p[2]), states, omega))
-        return self._map_data_memo[1]
+            memo = (key, rotor_map_data_numeric(self.rotor_maps(p), (p[1], p[1], p[2]), states, omega))
+            self._map_data_memo = memo
+        return memo[1]
 
     def _point_data(self):
         """(z, p) → polar Taylor data: numeric callback for table polars (several times faster
