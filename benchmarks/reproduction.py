@@ -4,7 +4,9 @@ each optimum re-simulated with an adaptive integrator (DOP853, rtol 1e-8).
     .venv/bin/python benchmarks/reproduction.py [--out benchmarks/results/reproduction]
         [--cases default:collocation,default:collocation:lifted,paper_code:paper,...]
 
-A case is CONFIG:TRANSCRIPTION[:ROTOR_MODEL] (rotor model "map", the default, or "lifted"; the
+A case is CONFIG:TRANSCRIPTION[:ROTOR_MODEL], CONFIG one of default, paper_code, paper_limits (the
+paper-code aircraft with the power limits the paper's code effectively imposed,
+benchmarks/configs/paper_code_effective_limits.yaml) (rotor model "map", the default, or "lifted"; the
 paper's march is always lifted); a lifted collocation case is named with a "_lifted" suffix.
 
 Writes OUT.json (every figure below), OUT.md (the table used in docs/reproduction.md) and
@@ -26,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 PAPER = {"efficiency": 0.2467, "energy_j": 16.18e6, "duration_s": 13.49, "final_x_m": 356.0,
          "final_speed_m_s": 46.0, "max_theta_rad": 0.1}
 ALL_CASES = ["default:collocation", "default:collocation:lifted", "default:trapezoidal", "paper_code:collocation",
-             "paper_code:paper"]
+             "paper_limits:collocation", "paper_code:paper"]
 
 
 def run_case(cfg: str, transcription: str, figures: Path, rotor_model: str = "map") -> dict:
@@ -36,7 +38,8 @@ def run_case(cfg: str, transcription: str, figures: Path, rotor_model: str = "ma
     from evtol_planner.plan import plan_from_solution, write_json
     from evtol_planner.plots import plot_plan
 
-    ac = load_aircraft(DEFAULT_CONFIG if cfg == "default" else PAPER_CODE_CONFIG)
+    ac = load_aircraft({"default": DEFAULT_CONFIG, "paper_code": PAPER_CODE_CONFIG,
+                        "paper_limits": ROOT / "benchmarks" / "configs" / "paper_code_effective_limits.yaml"}[cfg])
     t0 = time.perf_counter()
     sol = ProblemCache(ac, rotor_model=rotor_model).solve(PlanRequest(transcription=transcription))
     wall = time.perf_counter() - t0
