@@ -7,7 +7,7 @@ each optimum re-simulated with an adaptive integrator (DOP853, rtol 1e-8).
 A case is CONFIG:TRANSCRIPTION[:ROTOR_MODEL], CONFIG one of default, paper_code, paper_limits (the
 paper-code aircraft with the power limits the paper's code effectively imposed,
 benchmarks/configs/paper_code_effective_limits.yaml) (rotor model "map", the default, or "lifted"; the
-paper's march is always lifted); a lifted collocation case is named with a "_lifted" suffix.
+paper's march on the map calls the maps' splines); a lifted case is named with a "_lifted" suffix.
 
 Writes OUT.json (every figure below), OUT.md (the table used in docs/reproduction.md) and
 docs/figures/<config>_<transcription>.png (Fig 3/4 style, plan solid, re-simulation dashed).
@@ -27,8 +27,8 @@ sys.path.insert(0, str(ROOT))
 
 PAPER = {"efficiency": 0.2467, "energy_j": 16.18e6, "duration_s": 13.49, "final_x_m": 356.0,
          "final_speed_m_s": 46.0, "max_theta_rad": 0.1}
-ALL_CASES = ["default:collocation", "default:collocation:lifted", "default:trapezoidal", "paper_code:collocation",
-             "paper_limits:collocation", "paper_code:paper"]
+ALL_CASES = ["default:collocation", "default:collocation:lifted", "default:trapezoidal", "default:paper",
+             "paper_code:collocation", "paper_code:paper", "paper_limits:collocation"]
 
 
 def run_case(cfg: str, transcription: str, figures: Path, rotor_model: str = "map") -> dict:
@@ -49,7 +49,7 @@ def run_case(cfg: str, transcription: str, figures: Path, rotor_model: str = "ma
     resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], x0)
     resim_wall = time.perf_counter() - t1
     cmp = compare(plan, resim, ac)
-    name = f"{cfg}_{transcription}" + ("_lifted" if rotor_model == "lifted" and transcription != "paper" else "")
+    name = f"{cfg}_{transcription}" + ("_lifted" if rotor_model == "lifted" else "")
     figures.mkdir(parents=True, exist_ok=True)
     plot_plan(plan, ac, figures / f"{name}.png", overlay=resim)
     write_json(plan, figures.parent.parent / "benchmarks" / "results" / f"plan_{name}.json")

@@ -107,10 +107,39 @@ def test_default_aircraft_plan_flies_as_planned_on_the_canonical_bem_root(defaul
     assert abs(cmp["final_altitude_diff_m"]) < 0.5
 
 
-def test_paper_march_refused_for_table_polars(default_aircraft, paper_aircraft):
-    """The paper's march with a spline polar exhausts memory (OOM-killed at 24 GB): refused up
-    front with the field named, never attempted; fine with the analytic polar."""
+def test_paper_march_refused_for_table_polars_only_with_the_lifted_model(default_aircraft, paper_aircraft):
+    """The lifted paper march with a spline polar exhausts memory (OOM-killed at 24 GB): refused
+    up front with the field named, never attempted. With the rotor map (the default) the march
+    calls the maps' splines and is allowed for any polar."""
     with pytest.raises(RequestError) as exc:
-        resolve_request(PlanRequest(transcription="paper"), default_aircraft)
+        resolve_request(PlanRequest(transcription="paper"), default_aircraft, rotor_model="lifted")
     assert "transcription" in str(exc.value) and "collocation" in str(exc.value)
-    assert resolve_request(PlanRequest(transcription="paper"), paper_aircraft).transcription == "paper"
+    assert resolve_request(PlanRequest(transcription="paper"), paper_aircraft, rotor_model="lifted").transcription == "paper"
+    assert resolve_request(PlanRequest(transcription="paper"), default_aircraft).transcription == "paper"
+
+
+def test_paper_march_with_the_map_is_one_problem_per_diameter_and_reports_its_error(paper_aircraft):
+    """The paper's explicit-midpoint march on the map (its 30 steps, 8 knots): it converges, holds
+    its constraints at the march points, and its coarse steps show in the re-simulation (stated,
+    not hidden: measured +0.009 % energy, −0.22 % speed, +0.32 m; 12 steps diverge).
+    A request with another rotor diameter gets its own march (the maps are baked into its
+    graph), and a march asked for a diameter it was not built for refuses, naming the field."""
+    cache = ProblemCache(paper_aircraft)
+    sol = cache.solve(PlanRequest(transcription="paper"))
+    assert sol.success, sol.attempts
+    lim = paper_aircraft.limits
+    assert sol.power_w[:, 2].max() <= lim.cruise_power_max_w * (1 + 1e-6)
+    assert np.abs(sol.states[:, 2]).max() <= lim.pitch_max_rad + 1e-6
+    plan = plan_from_solution(sol, paper_aircraft)
+    cmp = compare(plan, resimulate(paper_aircraft, schedule_from_plan(plan), plan["duration_s"], sol.states[0]),
+                  paper_aircraft)
+    print({k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")})
+    assert abs(cmp["final_altitude_diff_m"]) > 0.1          # the march is coarse: 0.32 m
+    assert abs(cmp["energy_rel_diff"]) < 1e-3 and abs(cmp["final_speed_rel_diff"]) < 5e-3
+    assert abs(cmp["final_altitude_diff_m"]) < 0.5
+    other = resolve_request(PlanRequest(transcription="paper", cruise_rotor_diameter_m=3.0), paper_aircraft)
+    march = cache.get(sol.request)
+    assert cache.get(other) is not march and cache.get(sol.request) is march
+    with pytest.raises(RequestError) as exc:
+        march.solve(other)
+    assert "cruise_rotor_diameter_m" in str(exc.value)

@@ -113,6 +113,22 @@ class RotorMap:
         psi = np.clip(psi_rad, self.psi_rad[0], self.psi_rad[-1])
         return self._splines[0](psi), self._splines[1](psi)
 
+    def casadi_function(self):
+        """ψ → (c_T, c_Q, c_Q⁺) as a CasADi function of the same splines (casadi.bspline on
+        their knots and coefficients, ψ clamped to the table), never inlined, so a symbolic
+        graph can call it and differentiate through it to second order (the paper's march)."""
+        cached = getattr(self, "_casadi_function", None)
+        if cached is None:
+            import casadi as ca
+
+            psi = ca.MX.sym("psi")
+            clamped = ca.fmin(ca.fmax(psi, float(self.psi_rad[0])), float(self.psi_rad[-1]))
+            outs = [ca.bspline(clamped, ca.DM(s.c).T, [list(s.t)], [s.k], 1, {}) for s in self._splines]
+            cached = ca.Function("rotor_map", [psi], outs, ["psi"], ["c_thrust", "c_torque", "c_torque_upper"],
+                                 {"never_inline": True})
+            object.__setattr__(self, "_casadi_function", cached)
+        return cached
+
     def upper_torque_coefficient(self, psi_rad):
         """c_Q⁺ at ψ (clamped to the table): the torque coefficient power limits are imposed on."""
         return self._splines[2](np.clip(psi_rad, self.psi_rad[0], self.psi_rad[-1]))

@@ -97,7 +97,7 @@ REQUEST_RANGES = {
 }
 
 
-def resolve_request(request: PlanRequest, aircraft: Aircraft) -> PlanRequest:
+def resolve_request(request: PlanRequest, aircraft: Aircraft, rotor_model: str = "map") -> PlanRequest:
     """Validates every field and fills the defaults; raises RequestError naming the field."""
     values = {}
     for name, (lo, hi) in REQUEST_RANGES.items():
@@ -115,12 +115,13 @@ def resolve_request(request: PlanRequest, aircraft: Aircraft) -> PlanRequest:
     transcription = request.transcription or "collocation"
     if transcription not in TRANSCRIPTIONS:
         raise RequestError("transcription", request.transcription, f"one of {list(TRANSCRIPTIONS)} or empty")
-    if transcription == "paper" and not all(isinstance(r.airfoil, AnalyticPolar) for r, _ in rotor_groups(aircraft)):
-        # the march is one symbolic graph differentiated whole; with a spline polar its
+    if (transcription == "paper" and rotor_model == "lifted"
+            and not all(isinstance(r.airfoil, AnalyticPolar) for r, _ in rotor_groups(aircraft))):
+        # the lifted march is one symbolic graph differentiated whole; with a spline polar its
         # Hessian needs > 24 GB (measured: the process was killed by the OOM killer)
         raise RequestError("transcription", transcription,
-                           f"'collocation' or 'trapezoidal' for aircraft '{aircraft.name}': 'paper' needs analytic "
-                           "airfoil polars")
+                           f"'collocation' or 'trapezoidal' for aircraft '{aircraft.name}' with the lifted rotor "
+                           "model: its 'paper' march needs analytic airfoil polars (the map model has no such limit)")
     return PlanRequest(
         final_speed_m_s=values["final_speed_m_s"] or aircraft.mission.final_speed_m_s,
         altitude_m=values["altitude_m"] or aircraft.mission.altitude_m,
@@ -259,26 +260,32 @@ def build_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
 MAP_DATA_ROWS = 10   # per rotor: ψ0, then value, slope, curvature of c_T, c_Q and c_Q⁺
 
 
-def build_map_node_function(aircraft: Aircraft) -> ca.Function:
+def build_map_node_function(aircraft: Aircraft, maps=None) -> ca.Function:
     """(state, Ω[3], p=[mass, R_lift, R_cruise], q = map data) → (ẋ, P per rotor[3], α, L,
     T per rotor[3], Q per rotor[3], total power, P⁺ per rotor[3]): the model at one point with
     every rotor evaluated from its map (model/rotor_map.py), T = ρs²πR² c_T(ψ), Q = ρs²πR³ c_Q(ψ),
     and P⁺ = Ω ρs²πR³ c_Q⁺(ψ) ≥ P, the power the limits are imposed on. The coefficients enter
     as their second-order Taylor models about ψ0 (q, rows MAP_DATA_ROWS per rotor): exact
-    value, slope and curvature at ψ = ψ0, the current iterate."""
+    value, slope and curvature at ψ = ψ0, the current iterate. With ``maps`` (front, rear,
+    cruise RotorMaps, at the radii p will hold) the splines themselves are called instead
+    (``RotorMap.casadi_function``) and there is no q: the paper's march, one symbolic graph."""
     x = ca.SX.sym("state", 6)
     omega = ca.SX.sym("omega", 3)
     p = ca.SX.sym("p", 3)
-    q = ca.SX.sym("q", MAP_DATA_ROWS * 3)
+    q = ca.SX.sym("q", MAP_DATA_ROWS * 3) if maps is None else None
     rho = density_kg_m3(x[5], CASADI)
     axial = rotor_axial_speeds_m_s(x[0], x[1])
     radius = (p[1], p[1], p[2])
     thrusts, torques, powers, upper_powers = [], [], [], []
     for i in range(3):
-        psi0, *data = (q[MAP_DATA_ROWS * i + j] for j in range(MAP_DATA_ROWS))
-        d = advance_angle_rad(omega[i], axial[i], radius[i], CASADI) - psi0
-        c_thrust, c_torque, c_torque_upper = (v + d * (v1 + 0.5 * d * v2) for v, v1, v2 in
-                                              (data[0:3], data[3:6], data[6:9]))
+        psi = advance_angle_rad(omega[i], axial[i], radius[i], CASADI)
+        if maps is None:
+            psi0, *data = (q[MAP_DATA_ROWS * i + j] for j in range(MAP_DATA_ROWS))
+            d = psi - psi0
+            c_thrust, c_torque, c_torque_upper = (v + d * (v1 + 0.5 * d * v2) for v, v1, v2 in
+                                                  (data[0:3], data[3:6], data[6:9]))
+        else:
+            c_thrust, c_torque, c_torque_upper = maps[i].casadi_function()(psi)
         s2 = reference_speed_squared_m2_s2(omega[i], axial[i], radius[i], CASADI)
         torque = torque_from_coefficient_nm(c_torque, rho, s2, radius[i])
         thrusts.append(thrust_from_coefficient_n(c_thrust, rho, s2, radius[i]))
@@ -287,11 +294,11 @@ def build_map_node_function(aircraft: Aircraft) -> ca.Function:
         upper_powers.append(torque_from_coefficient_nm(c_torque_upper, rho, s2, radius[i]) * omega[i])
     forces = RotorForces(*thrusts, *powers)
     xdot, extras = state_derivative(aircraft, [x[i] for i in range(6)], forces, mass_kg=p[0], ops=CASADI)
-    return ca.Function("map_node", [x, omega, p, q],
+    return ca.Function("map_node", [x, omega, p] + ([q] if q is not None else []),
                        [ca.vertcat(*xdot), ca.vertcat(*powers), extras["alpha_rad"], extras["lift_n"],
                         ca.vertcat(*thrusts), ca.vertcat(*torques), total_power_w(aircraft, forces),
                         ca.vertcat(*upper_powers)],
-                       ["state", "omega", "p", "q"],
+                       ["state", "omega", "p"] + (["q"] if q is not None else []),
                        ["xdot", "power", "alpha", "lift", "thrust", "torque", "total_power", "upper_power"])
 
 
@@ -418,8 +425,9 @@ class TransitionProblem:
         self.num_control_points = int(num_control_points)
         self.transcription = transcription
         self.intervals = int(intervals or DEFAULT_INTERVALS[transcription])
-        # the paper's march is one symbolic graph: it needs the BEM in closed form (lifted)
-        self.rotor_model = "lifted" if transcription == "paper" else rotor_model
+        # the paper's march with the map calls the maps' splines in its symbolic graph, built
+        # for this aircraft's rotor radii (ProblemCache builds one per radius pair)
+        self.rotor_model = rotor_model
         self.node = build_node_function(aircraft)
         self.n_phi = self.node.size1_in(2) if self.rotor_model == "lifted" else 0
         self._map_cache = {}
@@ -667,10 +675,26 @@ class TransitionProblem:
             return None
         return lambda z, p: polar_taylor_numeric(ac, z[lay["offset_phi"]:].reshape(self.M, self.n_phi).T)
 
+    def _march_node(self):
+        """(x, Ω, Φ, p) → (ẋ, P, R, α, L, T, Q, total P, P for the limits) of one march point:
+        the lifted node (limits on P itself), or the map node calling the maps' splines (no Φ,
+        no residual; limits on P⁺)."""
+        if self.rotor_model == "lifted":
+            return lambda x, om, phi, p: (*self.node(x, om, phi, p), self.node(x, om, phi, p)[1])
+        ac = self.aircraft
+        lift = rotor_map(ac.lift_rotor)
+        node = build_map_node_function(ac, maps=(lift, lift, rotor_map(ac.cruise_rotor)))
+
+        def evaluate(x, om, phi, p):
+            xdot, power, alpha, lift_n, thrust, torque, total, upper = node(x, om, p)
+            return xdot, power, ca.SX(0, 1), alpha, lift_n, thrust, torque, total, upper
+        return evaluate
+
     def _paper_nlp(self):
         """The paper's explicit-midpoint march (states follow from the controls, as in Ozone),
         as one SX graph differentiated by CasADi."""
         ac, lim, n, N, M = self.aircraft, self.aircraft.limits, self.intervals, self.num_control_points, self.M
+        node = self._march_node()
         z = ca.SX.sym("z", self.nz)
         p = ca.SX.sym("p", 4)    # mass, lift radius, cruise radius, initial altitude
         c, duration, _, omega, phi = self._split(z)
@@ -679,31 +703,33 @@ class TransitionProblem:
         dt = duration / n
         model_p = p[:3]
         X_k = ca.vertcat(ac.mission.initial_speed_m_s, 0, 0, 0, 0, p[3])
-        power_cols, res_cols, states, alpha_cols, lift_cols = [], [], [X_k], [], []
+        power_cols, limit_cols, res_cols, states, alpha_cols, lift_cols = [], [], [], [X_k], [], []
         eval_states = []
         energy = 0
         for k in range(n):
-            f1, p1, r1, a1, l1, *_ = self.node(X_k, omega[:, 2 * k], phi[:, 2 * k], model_p)
+            f1, p1, r1, a1, l1, _, _, _, u1 = node(X_k, omega[:, 2 * k], phi[:, 2 * k], model_p)
             alpha_cols.append(a1)
             lift_cols.append(l1)
             x_mid = X_k + dt / 2 * f1
             eval_states += [X_k, x_mid]
-            f2, p2, r2, *_, total2 = self.node(x_mid, omega[:, 2 * k + 1], phi[:, 2 * k + 1], model_p)
+            f2, p2, r2, _, _, _, _, total2, u2 = node(x_mid, omega[:, 2 * k + 1], phi[:, 2 * k + 1], model_p)
             X_k = X_k + dt * f2
             energy = energy + dt * total2
             power_cols += [p1, p2]
+            limit_cols += [u1, u2]
             res_cols += [r1, r2]
             states.append(X_k)
-        _, pN, rN, aN, lN, *_ = self.node(X_k, omega[:, 2 * n], phi[:, 2 * n], model_p)
+        _, pN, rN, aN, lN, _, _, _, uN = node(X_k, omega[:, 2 * n], phi[:, 2 * n], model_p)
         power = ca.horzcat(*power_cols, pN)
+        limited = ca.horzcat(*limit_cols, uN)
         residual = ca.horzcat(*res_cols, rN)
         node_states = ca.horzcat(*states)
         final = node_states[:, -1]
         blocks = [("dynamics", []),
                   ("spline", [ca.vec(spline_defect)]),
                   ("bem_residual", [ca.vec(residual)]),
-                  ("lift_power", [ca.vec(power[0:2, :]) / lim.lift_power_max_w]),
-                  ("cruise_power", [power[2, :].T / lim.cruise_power_max_w]),
+                  ("lift_power", [ca.vec(limited[0:2, :]) / lim.lift_power_max_w]),
+                  ("cruise_power", [limited[2, :].T / lim.cruise_power_max_w]),
                   ("pitch", [node_states[2, 1:].T]),
                   ("altitude_band", [node_states[5, 1:].T - p[3]]),
                   ("final_altitude", [final[5] - p[3]]),
@@ -718,7 +744,8 @@ class TransitionProblem:
         self._paper_eval_states = ca.Function("eval_states", [z, p], [ca.horzcat(*eval_states, X_k)])
         self._paper_outputs = ca.Function(
             "outputs", [z, p], [energy, duration, c, node_states, omega, power, ca.horzcat(*alpha_cols, aN),
-                                ca.horzcat(*lift_cols, lN), ca.mmax(ca.fabs(residual))])
+                                ca.horzcat(*lift_cols, lN),
+                                ca.mmax(ca.fabs(residual)) if residual.numel() else ca.SX(0.0)])
         return {"x": z, "p": p, "f": energy / ENERGY_SCALE_J, "g": ca.vertcat(*g_parts)}, {}, slices
 
     def _outputs_function(self):
@@ -843,6 +870,14 @@ class TransitionProblem:
         ``initial_multipliers`` (λ_z, λ_g) of a previous solution, with ``initial_z``, make
         this a primal-dual warm start."""
         req = request
+        if self.transcription == "paper" and self.rotor_model == "map":
+            own = {"lift_rotor_diameter_m": 2 * self.aircraft.lift_rotor.radius_m,
+                   "cruise_rotor_diameter_m": 2 * self.aircraft.cruise_rotor.radius_m}
+            for field, diameter in own.items():
+                if abs(getattr(req, field) - diameter) > 1e-9:
+                    raise RequestError(field, getattr(req, field),
+                                       f"[{diameter}, {diameter}]: this march holds the rotor maps of that diameter "
+                                       "(ProblemCache builds a march per diameter)")
         with self._lock:   # one IPOPT instance per problem: serialize callers
             t0 = time.perf_counter()
             lbz, ubz, lbg, ubg = self._bounds(req)
@@ -1024,15 +1059,25 @@ class ProblemCache:
 
     def get(self, req: PlanRequest) -> TransitionProblem:
         key = (req.num_control_points, req.transcription, req.intervals)
+        aircraft = self.aircraft
+        if self._march_with_maps(req):
+            # its symbolic graph holds the maps of one radius pair: one problem per pair
+            key += (req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m)
+            aircraft = aircraft.with_changes(None, req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m)
         with self._lock:
             if key not in self._problems:
-                self._problems[key] = TransitionProblem(self.aircraft, *key, rotor_model=self.rotor_model)
+                self._problems[key] = TransitionProblem(aircraft, *key[:3], rotor_model=self.rotor_model)
             return self._problems[key]
 
+    def _march_with_maps(self, req):
+        return req.transcription == "paper" and self.rotor_model == "map"
+
     def solve(self, request: PlanRequest, warm_start=True, on_progress=None, should_stop=None) -> Solution:
-        req = resolve_request(request, self.aircraft)
+        req = resolve_request(request, self.aircraft, self.rotor_model)
         problem = self.get(req)
         key = (req.num_control_points, req.transcription, req.intervals)
+        if self._march_with_maps(req):
+            key += (req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m)
         previous = self._last_z.get(key) if warm_start else None
         z0, multipliers = previous if previous is not None else (None, None)
         solution = problem.solve(req, initial_z=z0, on_progress=on_progress, should_stop=should_stop,
