@@ -58,7 +58,6 @@ def print_totals(columns, totals, product):
 
 def main():
     from evtol_planner.config import load_aircraft
-    from evtol_planner.model.rotor_map import rotor_map
     from evtol_planner.ocp.problem import PlanRequest, TransitionProblem, resolve_request
 
     ac = load_aircraft()

@@ -9,9 +9,10 @@ the datum's (the finest N), divided by the L2 norm of the datum's profiles:
     e_N = ‖Ω_N(τ) − Ω_datum(τ)‖₂ / ‖Ω_datum(τ)‖₂        (all three rotors stacked)
 
 plus the relative difference in E, and the same L2 measure on the three rotors' shaft-power
-profiles (``power_relative_error``): the optimum is flat in directions that cost no power (a lift
-rotor turning slowly after it has handed over to the wing draws ~0 W at any speed, P ∝ Ω³), so
-rotor speeds there are nearly free, while the power profiles are what the energy integrates.
+profiles (``power_relative_error``), which does not weigh the nearly free speeds of a lift rotor
+that has handed over to the wing (it draws ~0 W at any low speed, P ∝ Ω³). Both profile
+measures also see the transition time T, on which the energy is flat too (two N = 22 optima
+5e-6 apart in E have T = 18.26 and 17.82 s): E is the well-conditioned measure (docs/status.md).
 Disk loading DL = m g / (π r²) of the varied rotor.
 """
 from __future__ import annotations
@@ -90,12 +91,12 @@ def solve_point(task: dict, warm: dict | None = None):
                   starts=[{"start": n, "status": s.status, "energy_j": s.energy_j, "iterations": s.iterations}
                           for n, s in solutions],
                   control_points_rad_s=sol.control_points_rad_s.tolist())
-    if "rotor" not in task:         # refinement: the power profiles for its second metric
-        record["time_fraction"] = (sol.time_s / sol.duration_s).tolist()
-        record["power_w"] = sol.power_w.T.tolist()
     if "rotor" in task:
         radius = 0.5 * task["diameter_m"]
         record["disk_loading_n_m2"] = sol.request.mass_kg * ac.gravity_m_s2 / (math.pi * radius**2)
+    else:                           # refinement: the power profiles for its second metric
+        record["time_fraction"] = (sol.time_s / sol.duration_s).tolist()
+        record["power_w"] = sol.power_w.T.tolist()
     if not sol.success:
         return record, warm          # the next point starts from the last good optimum
     return record, {"control_points": sol.request.num_control_points, "z": sol.z, "multipliers": sol.multipliers}

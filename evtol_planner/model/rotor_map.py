@@ -18,8 +18,8 @@ station (``ocp/problem.py``, rotor model "map"), the simulator keeps the full BE
 The curves are tabulated from ``bem.rotor_loads`` itself on a fine grid and fitted by a
 least-squares cubic spline (C², as the optimizer needs). Where the canonical root jumps (a
 stalled inboard station's lower root ends in a fold, at low advance ratio) c_T and c_Q have
-steps; the fit smooths them over about one knot spacing. ``fit_error`` reports what that
-costs against the table, and re-simulation through the full BEM measures what it costs a plan.
+steps; the fit smooths them over about one knot spacing (tests/test_rotor_map.py states what
+that costs against the BEM; re-simulation through the full BEM measures what it costs a plan).
 Power limits are imposed on an upper curve c_Q⁺ ≥ c_Q (the fit plus the envelope of where
 the table lies above it), so a plan at its power limit holds it on the top of a step too.
 """
@@ -29,7 +29,6 @@ import hashlib
 import os
 import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -143,12 +142,6 @@ class RotorMap:
         for spline in self._splines:
             out += [spline(clamped), spline(clamped, 1) * inside, spline(clamped, 2) * inside]
         return tuple(out)
-
-    def fit_error(self):
-        """(max |fit − table| of c_T, of c_Q), each relative to the table's largest |value|."""
-        c_t, c_q = self.coefficients(self.psi_rad)
-        return (float(np.max(np.abs(c_t - self.thrust_coefficient)) / np.max(np.abs(self.thrust_coefficient))),
-                float(np.max(np.abs(c_q - self.torque_coefficient)) / np.max(np.abs(self.torque_coefficient))))
 
     def loads(self, omega_rad_s, axial_speed_m_s, density_kg_m3):
         """(T, Q, P) from the fit, numeric."""
