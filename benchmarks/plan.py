@@ -100,8 +100,9 @@ def main():
     configs = ["default", "paper_code"] if args.config == "both" else [args.config]
     trs = ["collocation", "paper"] if args.transcription == "both" else [args.transcription]
     models = ["map", "lifted"] if args.rotor_model == "both" else [args.rotor_model]
-    # the paper's march always evaluates the lifted BEM: run it once
-    runs = [(c, t, m) for c in configs for t in trs for m in (models if t != "paper" else models[-1:])]
+    # the paper's march once, with the first model: its lifted form takes > 38 min on the
+    # paper-code aircraft and exhausts memory on the default one (docs/reproduction.md)
+    runs = [(c, t, m) for c in configs for t in trs for m in (models if t != "paper" else models[:1])]
     results = [bench(c, t, args.runs, m) for c, t, m in runs]
     base = results[0]
     med = {k: statistics.median(base[k]) for k in ("fresh_total_s", "solve_s", "warm_s")}

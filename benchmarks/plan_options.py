@@ -12,6 +12,7 @@ time of each strategy relative to the product's.
 from __future__ import annotations
 
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -27,15 +28,11 @@ CASES = [{}, {"final_speed_m_s": 30}, {"final_speed_m_s": 60}, {"num_control_poi
 COLD = {"adaptive (quality function)": {"mu_strategy": "adaptive", "mu_oracle": "quality-function"},
         "adaptive (LOQO), the product's": {"mu_strategy": "adaptive", "mu_oracle": "loqo"},
         "monotone": {"mu_strategy": "monotone"}}
-WARM = {"adaptive (LOQO)": {"mu_strategy": "adaptive"}, "monotone, the product's": {"mu_strategy": "monotone"}}
 
 
-def solver_with(problem, base_options, extra):
-    import casadi as ca
-
-    opts = {k: v for k, v in base_options.items() if not k.startswith("iteration_callback")}
-    opts["ipopt"] = dict(opts["ipopt"], **extra)
-    return ca.nlpsol("bench", "ipopt", problem._nlp, opts)
+def solver_with(problem, label, extra):
+    """The problem's solver with ``extra`` IPOPT options (TransitionProblem's own variants)."""
+    return problem._solver_variant("bench_" + re.sub(r"\W+", "_", label), **extra)
 
 
 def run(solver, **args):
@@ -73,7 +70,7 @@ def main():
         args = dict(x0=problem.initial_guess(req), p=problem.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
         cells = []
         for name, extra in COLD.items():
-            wall, it, status, energy, _ = run(solver_with(problem, problem._fallback_options, extra), **args)
+            wall, it, status, energy, _ = run(solver_with(problem, name, extra), **args)
             totals[name] += wall
             cells.append(cell(wall, it, status, energy))
         print(f"  {json.dumps(case):34s} " + " | ".join(cells))
@@ -95,7 +92,7 @@ def main():
         lbz, ubz, lbg, ubg = problem._bounds(warm_req)
         cells = []
         for name, (extra, with_multipliers) in warm.items():
-            solver = solver_with(problem, problem._fallback_options, extra)
+            solver = solver_with(problem, name, extra)
             args = dict(x0=np.clip(solution.z, lbz, ubz), p=problem.parameters(warm_req), lbx=lbz, ubx=ubz,
                         lbg=lbg, ubg=ubg)
             if with_multipliers:

@@ -223,7 +223,7 @@ def build_parser():
     p.add_argument("--intervals", type=int, help="transcription intervals (default 60 collocation and trapezoidal / 30 paper)")
     p.add_argument("--rotor-model", choices=["map", "lifted"], default="map",
                    help="rotors in the NLP: 'map' (default), the BEM reduced exactly to c_T(ψ), c_Q(ψ) per rotor, or "
-                        "'lifted', every station's inflow angle an NLP variable (slower; the paper's march always uses it)")
+                        "'lifted', every station's inflow angle an NLP variable (slower)")
     p.add_argument("--json"), p.add_argument("--csv"), p.add_argument("--plot")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_plan)

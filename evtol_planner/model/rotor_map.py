@@ -69,8 +69,9 @@ def tabulate_coefficients(rotor: Rotor, radius_m: float, psi_rad: np.ndarray):
     speed = np.maximum(100.0, 4.0 * radius_m / np.cos(psi))     # Ω = s cos ψ / R ≥ 4 rad/s
     omega = speed * np.cos(psi) / radius_m
     loads = rotor_loads(rotor, omega, speed * np.sin(psi), 1.0, radius_m=radius_m)
-    area = np.pi * radius_m**2
-    return loads.thrust_n / (speed**2 * area), loads.torque_nm / (speed**2 * area * radius_m)
+    # the inverses of T = ρ s² πR² c_T and Q = ρ s² πR³ c_Q at ρ = 1
+    return (loads.thrust_n / thrust_from_coefficient_n(1.0, 1.0, speed**2, radius_m),
+            loads.torque_nm / torque_from_coefficient_nm(1.0, 1.0, speed**2, radius_m))
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,11 +87,11 @@ class RotorMap:
 
     def __post_init__(self):
         from scipy.interpolate import make_lsq_spline
+        from scipy.ndimage import maximum_filter1d
 
         psi = self.psi_rad
         inner = np.arange(psi[0] + KNOT_STEP_RAD, psi[-1] - 0.5 * KNOT_STEP_RAD, KNOT_STEP_RAD)
         knots = np.concatenate([[psi[0]] * 4, inner, [psi[-1]] * 4])
-        from scipy.ndimage import maximum_filter1d
 
         thrust, torque = (make_lsq_spline(psi, values, knots, k=3)
                           for values in (self.thrust_coefficient, self.torque_coefficient))
@@ -107,9 +108,12 @@ class RotorMap:
             upper = make_lsq_spline(psi, target, knots, k=3)
         object.__setattr__(self, "_splines", (thrust, torque, upper))
 
+    def _clamped(self, psi_rad):
+        return np.clip(psi_rad, self.psi_rad[0], self.psi_rad[-1])
+
     def coefficients(self, psi_rad):
         """(c_T, c_Q) of the fit at ψ (clamped to the table)."""
-        psi = np.clip(psi_rad, self.psi_rad[0], self.psi_rad[-1])
+        psi = self._clamped(psi_rad)
         return self._splines[0](psi), self._splines[1](psi)
 
     def casadi_function(self):
@@ -130,14 +134,14 @@ class RotorMap:
 
     def upper_torque_coefficient(self, psi_rad):
         """c_Q⁺ at ψ (clamped to the table): the torque coefficient power limits are imposed on."""
-        return self._splines[2](np.clip(psi_rad, self.psi_rad[0], self.psi_rad[-1]))
+        return self._splines[2](self._clamped(psi_rad))
 
     def taylor_numeric(self, psi_rad):
         """(c_T, c_T', c_T'', c_Q, c_Q', c_Q'', c_Q⁺, c_Q⁺', c_Q⁺'') at ψ: the optimizer's
         point data (slope and curvature 0 outside the table, where the value is held)."""
         psi = np.asarray(psi_rad, dtype=float)
         inside = (psi >= self.psi_rad[0]) & (psi <= self.psi_rad[-1])
-        clamped = np.clip(psi, self.psi_rad[0], self.psi_rad[-1])
+        clamped = self._clamped(psi)
         out = []
         for spline in self._splines:
             out += [spline(clamped), spline(clamped, 1) * inside, spline(clamped, 2) * inside]

@@ -49,10 +49,9 @@ from .splines import knot_fractions, natural_spline_matrix
 TRANSCRIPTIONS = ("collocation", "trapezoidal", "paper")
 DEFAULT_INTERVALS = {"collocation": 60, "trapezoidal": 60, "paper": 30}
 COLLOCATION_SCHEMES = ("collocation", "trapezoidal")
-# how the collocation NLP evaluates the rotors: "map", the BEM reduced exactly to c_T(ψ), c_Q(ψ)
-# per rotor (model/rotor_map.py: no inflow variables, the default), or "lifted", the inflow
-# angle of every station an NLP variable with eq 14 as a constraint (the paper's march always
-# uses "lifted")
+# how the NLP evaluates the rotors: "map", the BEM reduced exactly to c_T(ψ), c_Q(ψ) per rotor
+# (model/rotor_map.py: no inflow variables, the default), or "lifted", the inflow angle of every
+# station an NLP variable with eq 14 as a constraint
 ROTOR_MODELS = ("map", "lifted")
 BEM_SLOPE_MIN = 0.05       # per rad, on the normalized residual R/√(V_tip² + V_x² + 1)
 WARM_MAX_ITERATIONS = 300   # IPOPT iterations of a warm-started solve before it is given up
@@ -228,13 +227,27 @@ def polar_taylor_numeric(aircraft: Aircraft, phi: np.ndarray) -> np.ndarray:
     return np.vstack([np.vstack(r) for r in rows_out])
 
 
+def point_outputs(aircraft: Aircraft, x, duration, inv_intervals, xdot, total_power, power,
+                  residual=None, slope=None):
+    """y of a point function, in the row layout the collocation NLP reads (its Y_* offsets):
+    [T·ẋ/(2n)/σ_x (6), T·P_total/n/σ_E, BEM residuals (lifted), P_lift,f/P_max, P_lift,r/P_max,
+    P_cruise/P_max, horizontal speed, dR/dΦ per station (lifted)]."""
+    lim = aircraft.limits
+    rows = [duration * xdot * inv_intervals / 2 / ca.DM(STATE_SCALE),
+            duration * total_power * inv_intervals / ENERGY_SCALE_J]
+    rows += [residual] if residual is not None else []
+    rows += [power[0] / lim.lift_power_max_w, power[1] / lim.lift_power_max_w, power[2] / lim.cruise_power_max_w,
+             horizontal_speed_m_s(x[0], x[1], x[2], CASADI)]
+    rows += [slope] if slope is not None else []
+    return ca.vertcat(*rows)
+
+
 def build_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
     """The collocation NLP's point function φ(w, p, q), w = [X/σ_x (6), Ω/σ_Ω (3), Φ, T/σ_T],
     p = [mass, R_lift, R_cruise, 1/n], q = polar Taylor data: y = [T·ẋ/(2n)/σ_x (6),
     T·P_total/n/σ_E, BEM residuals, P_lift,f/P_max, P_lift,r/P_max, P_cruise/P_max, horizontal
     speed, dR/dΦ per station]: everything nonlinear the collocation needs at one point, the
     rest being linear in z and y (see separable.py)."""
-    lim = aircraft.limits
     n_phi = node.size1_in(2)
     w = ca.SX.sym("w", 6 + 3 + n_phi + 1)
     p = ca.SX.sym("p", 4)
@@ -245,15 +258,10 @@ def build_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Function:
     duration = w[-1] * TIME_SCALE_S
     inv_intervals = p[3]
     xdot, power, residual, *_, total_power = node(x, omega, phi, p[:3], q)
-    y = ca.vertcat(duration * xdot * inv_intervals / 2 / ca.DM(STATE_SCALE),
-                   duration * total_power * inv_intervals / ENERGY_SCALE_J,
-                   residual,
-                   power[0] / lim.lift_power_max_w, power[1] / lim.lift_power_max_w,
-                   power[2] / lim.cruise_power_max_w,
-                   horizontal_speed_m_s(x[0], x[1], x[2], CASADI),
-                   # dR/dΦ per station (R is station-wise, so one directional derivative along
-                   # the Φ block is the diagonal): the slope constraint keeps each root transversal
-                   ca.jtimes(residual, w, ca.vertcat(ca.DM.zeros(9), ca.DM.ones(n_phi), 0)))
+    # dR/dΦ per station (R is station-wise, so one directional derivative along the Φ block is
+    # the diagonal): the slope constraint keeps each root transversal
+    slope = ca.jtimes(residual, w, ca.vertcat(ca.DM.zeros(9), ca.DM.ones(n_phi), 0))
+    y = point_outputs(aircraft, x, duration, inv_intervals, xdot, total_power, power, residual, slope)
     return ca.Function("point", [w, p, q], [y], ["w", "p", "q"], ["y"])
 
 
@@ -307,7 +315,6 @@ def build_map_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Functi
     y = [T·ẋ/(2n)/σ_x (6), T·P_total/n/σ_E, P_lift,f/P_max, P_lift,r/P_max, P_cruise/P_max,
     horizontal speed] (the same rows, without BEM residuals and slopes; the powers are the
     upper P⁺ the limits hold on)."""
-    lim = aircraft.limits
     w = ca.SX.sym("w", 6 + 3 + 1)
     p = ca.SX.sym("p", 4)
     q = ca.SX.sym("q", node.size1_in(3))
@@ -315,11 +322,7 @@ def build_map_point_function(aircraft: Aircraft, node: ca.Function) -> ca.Functi
     omega = w[6:9] * SPEED_SCALE_RAD_S
     duration = w[-1] * TIME_SCALE_S
     xdot, _, _, _, _, _, total_power, power = node(x, omega, p[:3], q)
-    y = ca.vertcat(duration * xdot * p[3] / 2 / ca.DM(STATE_SCALE),
-                   duration * total_power * p[3] / ENERGY_SCALE_J,
-                   power[0] / lim.lift_power_max_w, power[1] / lim.lift_power_max_w,
-                   power[2] / lim.cruise_power_max_w,
-                   horizontal_speed_m_s(x[0], x[1], x[2], CASADI))
+    y = point_outputs(aircraft, x, duration, p[3], xdot, total_power, power)
     return ca.Function("map_point", [w, p, q], [y], ["w", "p", "q"], ["y"])
 
 
@@ -482,38 +485,35 @@ class TransitionProblem:
         # IPOPT's adaptive barrier update is usually fastest here but can wander off to a
         # spurious infeasibility on this nonconvex problem; the monotone (Fiacco–McCormick)
         # update is the fallback, built only when first needed.
-        self._nlp, self._fallback_options, self._fallback = nlp, opts, None
+        self._nlp, self._fallback_options, self._variants = nlp, opts, {}
         self.outputs = self._outputs_function()
+
+    def _solver_variant(self, name, **ipopt_changes):
+        """The NLP's solver with some IPOPT options changed, built on first use."""
+        if name not in self._variants:
+            opts = dict(self._fallback_options, ipopt=dict(self._fallback_options["ipopt"], **ipopt_changes))
+            self._variants[name] = ca.nlpsol(name, "ipopt", self._nlp, opts)
+        return self._variants[name]
 
     def _warm_solver(self):
         """IPOPT started from a previous primal-dual point: variables and multipliers are
         kept where they are instead of being pushed into the interior, and the barrier starts
         small (the previous solution is already near the central path's end)."""
-        if getattr(self, "_warm", None) is None:
-            warm = {"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9,
-                    "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9,
-                    "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-5,
-                    # a warm start that has not converged by then is not near its optimum: the
-                    # cold start from the initial guess is tried next (solve)
-                    "max_iter": WARM_MAX_ITERATIONS}
-            opts = dict(self._fallback_options, ipopt=dict(self._fallback_options["ipopt"], **warm))
-            self._warm = ca.nlpsol("transition_warm", "ipopt", self._nlp, opts)
-        return self._warm
+        return self._solver_variant(
+            "transition_warm", warm_start_init_point="yes", warm_start_bound_push=1e-9, warm_start_bound_frac=1e-9,
+            warm_start_slack_bound_push=1e-9, warm_start_slack_bound_frac=1e-9, warm_start_mult_bound_push=1e-9,
+            mu_init=1e-5,
+            # a warm start that has not converged by then is not near its optimum: the cold
+            # start from the initial guess is tried next (solve)
+            max_iter=WARM_MAX_ITERATIONS)
 
     def _primal_warm_solver(self):
         """The map NLP's re-solve: IPOPT's own start from a previous primal point (faster
         here than a primal-dual start, see ``solve``), given up after WARM_MAX_ITERATIONS."""
-        if getattr(self, "_primal_warm", None) is None:
-            opts = dict(self._fallback_options,
-                        ipopt=dict(self._fallback_options["ipopt"], max_iter=WARM_MAX_ITERATIONS))
-            self._primal_warm = ca.nlpsol("transition_primal_warm", "ipopt", self._nlp, opts)
-        return self._primal_warm
+        return self._solver_variant("transition_primal_warm", max_iter=WARM_MAX_ITERATIONS)
 
     def _fallback_solver(self):
-        if self._fallback is None:
-            opts = dict(self._fallback_options, ipopt=dict(self._fallback_options["ipopt"], mu_strategy="monotone"))
-            self._fallback = ca.nlpsol("transition_monotone", "ipopt", self._nlp, opts)
-        return self._fallback
+        return self._solver_variant("transition_monotone", mu_strategy="monotone")
 
     def _split(self, z):
         """(c [rad/s], T [s], X [physical, 6×K] or None, Ω [rad/s, 3×M], Φ [nΦ×M]) of z."""
@@ -680,10 +680,13 @@ class TransitionProblem:
         the lifted node (limits on P itself), or the map node calling the maps' splines (no Φ,
         no residual; limits on P⁺)."""
         if self.rotor_model == "lifted":
-            return lambda x, om, phi, p: (*self.node(x, om, phi, p), self.node(x, om, phi, p)[1])
+            def lifted(x, om, phi, p):
+                out = self.node(x, om, phi, p)
+                return (*out, out[1])
+            return lifted
         ac = self.aircraft
-        lift = rotor_map(ac.lift_rotor)
-        node = build_map_node_function(ac, maps=(lift, lift, rotor_map(ac.cruise_rotor)))
+        node = build_map_node_function(
+            ac, maps=self.rotor_maps((ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m)))
 
         def evaluate(x, om, phi, p):
             xdot, power, alpha, lift_n, thrust, torque, total, upper = node(x, om, p)
