@@ -1,14 +1,14 @@
 """Optimizer wall time: NLP build and solve in fresh processes, solve alone, warm re-solve.
 
     .venv/bin/python benchmarks/plan.py [--runs 5] [--config default|paper_code|both]
-        [--transcription collocation|trapezoidal|paper|both] [--rotor-model map|lifted|both]
+        [--transcription collocation|trapezoidal|paper|both]
 
 Targets (issue 3, this 2-core machine): default collocation plan, build + solve in a fresh
 process ≤ 3 s median; solve alone ≤ 1 s; warm re-solve ≤ 0.5 s. Compiled point functions are
-cached on disk (evtol_planner/ocp/compiled.py): the first run on a machine compiles them, and
+cached on disk (evtol_planner/compiled.py): the first run on a machine compiles them, and
 that one-off cost is reported separately, not in the medians. The rotor maps (model/rotor_map.py)
-are cached on disk the same way. With ``--rotor-model both`` (the default) the lifted-BEM NLP,
-the product's previous default, runs in the same process as the baseline of the ratios.
+are cached on disk the same way. The same problem without the regularization (weight 0) runs in
+the same process as the baseline of the ratios: what the unique optimum costs in time and E.
 """
 from __future__ import annotations
 
@@ -27,12 +27,14 @@ FRESH = r"""
 import json, time, sys
 t0 = time.perf_counter()
 from evtol_planner.config import load_aircraft, {cfg}
-from evtol_planner.ocp.problem import PlanRequest, TransitionProblem, resolve_request
+from evtol_planner.ocp.problem import TransitionProblem
+from evtol_planner.request import PlanRequest, resolve_request
 ac = load_aircraft({cfg})
 t_import = time.perf_counter() - t0
 req = resolve_request(PlanRequest(transcription="{tr}"), ac)
 t1 = time.perf_counter()
-prob = TransitionProblem(ac, req.num_control_points, req.transcription, req.intervals, rotor_model="{rm}")
+from evtol_planner.ocp.regularization import Regularization
+prob = TransitionProblem(ac, req.num_control_points, req.transcription, req.intervals, regularization=Regularization(*{w}))
 t2 = time.perf_counter()
 sol = prob.solve(req)
 t3 = time.perf_counter()
@@ -43,8 +45,8 @@ print(json.dumps({{"import_s": t_import, "build_s": t2 - t1, "solve_s": t3 - t2,
 CONFIGS = {"default": "DEFAULT_CONFIG", "paper_code": "PAPER_CODE_CONFIG"}
 
 
-def fresh_process(cfg, transcription, rotor_model):
-    code = FRESH.format(cfg=CONFIGS[cfg], tr=transcription, rm=rotor_model)
+def fresh_process(cfg, transcription, weight):
+    code = FRESH.format(cfg=CONFIGS[cfg], tr=transcription, w=weight)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -53,15 +55,16 @@ def spread(values):
     return f"median {statistics.median(values):7.3f} s  (min {min(values):.3f}, max {max(values):.3f}, n={len(values)})"
 
 
-def bench(cfg, transcription, runs, rotor_model):
+def bench(cfg, transcription, runs, weight):
     from evtol_planner.config import DEFAULT_CONFIG, PAPER_CODE_CONFIG, load_aircraft
-    from evtol_planner.ocp.problem import PlanRequest, TransitionProblem, resolve_request
+    from evtol_planner.ocp.problem import TransitionProblem
+    from evtol_planner.request import PlanRequest, resolve_request
 
-    print(f"\n== config {cfg}, transcription {transcription}, rotor model {rotor_model}")
-    first = fresh_process(cfg, transcription, rotor_model)       # also compiles the point functions if needed
+    print(f"\n== config {cfg}, transcription {transcription}, regularization weights (w_Ω, w_T) {weight}")
+    first = fresh_process(cfg, transcription, weight)       # also compiles the point functions if needed
     print(f"first fresh process (may include the one-off compile): build {first['build_s']:.2f} s, "
           f"solve {first['solve_s']:.2f} s, {first['status']}, {first['iterations']} it")
-    fresh = [fresh_process(cfg, transcription, rotor_model) for _ in range(runs)]
+    fresh = [fresh_process(cfg, transcription, weight) for _ in range(runs)]
     total = [r["build_s"] + r["solve_s"] for r in fresh]
     print(f"fresh process build+solve : {spread(total)}")
     print(f"  of which build          : {spread([r['build_s'] for r in fresh])}")
@@ -70,7 +73,9 @@ def bench(cfg, transcription, runs, rotor_model):
           f"E = {fresh[0]['energy_j'] / 1e6:.4f} MJ, {fresh[0]['status']}")
     ac = load_aircraft(DEFAULT_CONFIG if cfg == "default" else PAPER_CODE_CONFIG)
     req = resolve_request(PlanRequest(transcription=transcription), ac)
-    prob = TransitionProblem(ac, req.num_control_points, req.transcription, req.intervals, rotor_model=rotor_model)
+    from evtol_planner.ocp.regularization import Regularization
+    prob = TransitionProblem(ac, req.num_control_points, req.transcription, req.intervals,
+                             regularization=Regularization(*weight))
     solves, sols = [], []
     for _ in range(runs):
         t0 = time.perf_counter()
@@ -81,11 +86,12 @@ def bench(cfg, transcription, runs, rotor_model):
     warm, warm_it = [], []
     for _ in range(runs):
         t0 = time.perf_counter()
-        s = prob.solve(warm_req, initial_z=sols[-1].z, initial_multipliers=sols[-1].multipliers)
+        s = prob.solve(warm_req, initial_z=sols[-1].z)
         warm.append(time.perf_counter() - t0)
         warm_it.append(s.iterations)
     print(f"warm re-solve (V_f 45→46) : {spread(warm)}, {sorted(set(warm_it))} it, {s.attempts}")
-    return {"config": cfg, "transcription": transcription, "rotor_model": prob.rotor_model, "fresh_total_s": total, "solve_s": solves,
+    return {"config": cfg, "transcription": transcription, "weight": weight, "energy_j": sols[-1].energy_j,
+            "fresh_total_s": total, "solve_s": solves,
             "warm_s": warm, "first": first, "iterations": [r["iterations"] for r in fresh]}
 
 
@@ -94,26 +100,26 @@ def main():
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--config", default="both", choices=["default", "paper_code", "both"])
     ap.add_argument("--transcription", default="both", choices=["collocation", "trapezoidal", "paper", "both"])
-    ap.add_argument("--rotor-model", default="both", choices=["map", "lifted", "both"])
+
     ap.add_argument("--json")
     args = ap.parse_args()
     configs = ["default", "paper_code"] if args.config == "both" else [args.config]
     trs = ["collocation", "paper"] if args.transcription == "both" else [args.transcription]
-    models = ["map", "lifted"] if args.rotor_model == "both" else [args.rotor_model]
-    # the paper's march once, with the first model: its lifted form takes > 38 min on the
-    # paper-code aircraft and exhausts memory on the default one (docs/reproduction.md)
-    runs = [(c, t, m) for c in configs for t in trs for m in (models if t != "paper" else models[:1])]
+    from evtol_planner.ocp.regularization import DEFAULT_REGULARIZATION as R
+    weights = [(R.curvature_weight_j_per_rad2_s2, R.duration_weight_j_per_s2), (0.0, 0.0)]
+    runs = [(c, t, w) for c in configs for t in trs for w in weights]
     results = [bench(c, t, args.runs, m) for c, t, m in runs]
     base = results[0]
     med = {k: statistics.median(base[k]) for k in ("fresh_total_s", "solve_s", "warm_s")}
-    print(f"\nagainst the targets ({base['config']} {base['transcription']}, rotor model {base['rotor_model']}): "
+    print(f"\nagainst the targets ({base['config']} {base['transcription']}, weight {base['weight']}): "
           f"fresh {med['fresh_total_s']:.2f} s / 3 s = {med['fresh_total_s'] / 3:.2f}×, "
           f"solve {med['solve_s']:.2f} s / 1 s = {med['solve_s']:.2f}×, "
           f"warm {med['warm_s']:.2f} s / 0.5 s = {med['warm_s'] / 0.5:.2f}×")
     for other in results[1:]:
         if (other["config"], other["transcription"]) == (base["config"], base["transcription"]):
-            print(f"speed-up of rotor model {base['rotor_model']} over {other['rotor_model']} (same process): " + ", ".join(
-                f"{k.replace('_s', '')} {statistics.median(other[k]) / med[k]:.1f}×" for k in med))
+            print(f"unregularized over regularized (same process): " + ", ".join(
+                f"{k.replace('_s', '')} {statistics.median(other[k]) / med[k]:.2f}×" for k in med)
+                  + f"; E {base['energy_j'] / other['energy_j'] - 1:+.2e} relative")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
 

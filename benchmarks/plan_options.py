@@ -31,8 +31,9 @@ COLD = {"adaptive (quality function)": {"mu_strategy": "adaptive", "mu_oracle": 
 
 
 def solver_with(problem, label, extra):
-    """The problem's solver with ``extra`` IPOPT options (TransitionProblem's own variants)."""
-    return problem._solver_variant("bench_" + re.sub(r"\W+", "_", label), **extra)
+    """The problem's solver with the product's cold options changed by ``extra``."""
+    from evtol_planner.ocp.ipopt import COLD as PRODUCT
+    return problem.solvers.with_options("bench_" + re.sub(r"\W+", "_", label), dict(PRODUCT, **extra))
 
 
 def run(solver, **args):
@@ -55,7 +56,9 @@ def print_totals(columns, totals, product):
 
 def main():
     from evtol_planner.config import load_aircraft
-    from evtol_planner.ocp.problem import PlanRequest, TransitionProblem, resolve_request
+    from evtol_planner.ocp.ipopt import WARM
+    from evtol_planner.ocp.problem import TransitionProblem
+    from evtol_planner.request import PlanRequest, resolve_request
 
     ac = load_aircraft()
     problems, totals = {}, {name: 0.0 for name in COLD}
@@ -65,8 +68,8 @@ def main():
         problem = problems.get(req.num_control_points)
         if problem is None:
             problem = problems[req.num_control_points] = TransitionProblem(ac, req.num_control_points)
-        problem.rotor_maps(problem.parameters(req))          # map building is not timed here
-        lbz, ubz, lbg, ubg = problem._bounds(req)
+        problem.rotor_model.maps(problem.parameters(req))          # map building is not timed here
+        lbz, ubz, lbg, ubg = problem.bounds(req)
         args = dict(x0=problem.initial_guess(req), p=problem.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
         cells = []
         for name, extra in COLD.items():
@@ -78,25 +81,27 @@ def main():
 
     problem = problems[8]
     req = resolve_request(PlanRequest(), ac)
-    solution = problem.solve(req)
+    lbz, ubz, lbg, ubg = problem.bounds(req)
+    *_, solution = run(solver_with(problem, "adaptive (LOQO), the product's", COLD["adaptive (LOQO), the product's"]),
+                       x0=problem.initial_guess(req), p=problem.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
     primal_dual = {"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9,
                    "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9,
                    "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-5}
     warm = {"primal-dual, adaptive (LOQO)": (dict(primal_dual), True),
             "primal-dual, monotone": (dict(primal_dual, mu_strategy="monotone"), True),
-            "primal only, the product's": ({}, False)}
+            "primal only, the product's": ({"max_iter": WARM["max_iter"]}, False)}
     print("warm re-solves from the nominal (45 m/s) optimum, best of 3:")
     totals = {name: 0.0 for name in warm}
     for speed in (40.0, 46.0, 50.0):
         warm_req = resolve_request(PlanRequest(final_speed_m_s=speed), ac)
-        lbz, ubz, lbg, ubg = problem._bounds(warm_req)
+        lbz, ubz, lbg, ubg = problem.bounds(warm_req)
         cells = []
         for name, (extra, with_multipliers) in warm.items():
             solver = solver_with(problem, name, extra)
-            args = dict(x0=np.clip(solution.z, lbz, ubz), p=problem.parameters(warm_req), lbx=lbz, ubx=ubz,
+            args = dict(x0=np.clip(np.asarray(solution["x"]).ravel(), lbz, ubz), p=problem.parameters(warm_req), lbx=lbz, ubx=ubz,
                         lbg=lbg, ubg=ubg)
             if with_multipliers:
-                args.update(lam_x0=solution.multipliers[0], lam_g0=solution.multipliers[1])
+                args.update(lam_x0=solution["lam_x"], lam_g0=solution["lam_g"])
             wall, it, status, energy, _ = min((run(solver, **args) for _ in range(3)), key=lambda r: r[0])
             totals[name] += wall
             cells.append(cell(wall, it, status, energy))

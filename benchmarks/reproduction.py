@@ -2,12 +2,12 @@
 each optimum re-simulated with an adaptive integrator (DOP853, rtol 1e-8).
 
     .venv/bin/python benchmarks/reproduction.py [--out benchmarks/results/reproduction]
-        [--cases default:collocation,default:collocation:lifted,paper_code:paper,...]
+        [--cases default:collocation,paper_code:paper,...]
 
-A case is CONFIG:TRANSCRIPTION[:ROTOR_MODEL], CONFIG one of default, paper_code, paper_limits (the
+A case is CONFIG:TRANSCRIPTION, CONFIG one of default, paper_code, paper_limits (the
 paper-code aircraft with the power limits the paper's code effectively imposed,
-benchmarks/configs/paper_code_effective_limits.yaml) (rotor model "map", the default, or "lifted"; the
-paper's march on the map calls the maps' splines); a lifted case is named with a "_lifted" suffix.
+benchmarks/configs/paper_code_effective_limits.yaml); the paper's march calls the rotor maps'
+splines.
 
 Writes OUT.json (every figure below), OUT.md (the table used in docs/reproduction.md) and
 docs/figures/<config>_<transcription>.png (Fig 3/4 style, plan solid, re-simulation dashed).
@@ -27,21 +27,23 @@ sys.path.insert(0, str(ROOT))
 
 PAPER = {"efficiency": 0.2467, "energy_j": 16.18e6, "duration_s": 13.49, "final_x_m": 356.0,
          "final_speed_m_s": 46.0, "max_theta_rad": 0.1}
-ALL_CASES = ["default:collocation", "default:collocation:lifted", "default:trapezoidal", "default:paper",
+ALL_CASES = ["default:collocation", "default:trapezoidal", "default:paper",
              "paper_code:collocation", "paper_code:paper", "paper_limits:collocation"]
 
 
-def run_case(cfg: str, transcription: str, figures: Path, rotor_model: str = "map") -> dict:
+def run_case(cfg: str, transcription: str, figures: Path) -> dict:
     from evtol_planner.config import DEFAULT_CONFIG, PAPER_CODE_CONFIG, load_aircraft
-    from evtol_planner.ocp.problem import PlanRequest, ProblemCache
+    from evtol_planner.ocp.cache import ProblemCache
+    from evtol_planner.request import PlanRequest
     from evtol_planner.ocp.resimulate import compare, resimulate, schedule_from_plan
-    from evtol_planner.plan import plan_from_solution, write_json
+    from evtol_planner.io import write_json
+    from evtol_planner.plan import plan_from_solution
     from evtol_planner.plots import plot_plan
 
     ac = load_aircraft({"default": DEFAULT_CONFIG, "paper_code": PAPER_CODE_CONFIG,
                         "paper_limits": ROOT / "benchmarks" / "configs" / "paper_code_effective_limits.yaml"}[cfg])
     t0 = time.perf_counter()
-    sol = ProblemCache(ac, rotor_model=rotor_model).solve(PlanRequest(transcription=transcription))
+    sol = ProblemCache(ac).solve(PlanRequest(transcription=transcription))
     wall = time.perf_counter() - t0
     plan = plan_from_solution(sol, ac)
     t1 = time.perf_counter()
@@ -49,7 +51,7 @@ def run_case(cfg: str, transcription: str, figures: Path, rotor_model: str = "ma
     resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], x0)
     resim_wall = time.perf_counter() - t1
     cmp = compare(plan, resim, ac)
-    name = f"{cfg}_{transcription}" + ("_lifted" if rotor_model == "lifted" else "")
+    name = f"{cfg}_{transcription}"
     figures.mkdir(parents=True, exist_ok=True)
     plot_plan(plan, ac, figures / f"{name}.png", overlay=resim)
     write_json(plan, figures.parent.parent / "benchmarks" / "results" / f"plan_{name}.json")
@@ -62,7 +64,7 @@ def run_case(cfg: str, transcription: str, figures: Path, rotor_model: str = "ma
            "peak_cruise_power_w": max(plan["power_w"]["cruise"]),
            "cruise_saturated_fraction": float(np.mean(np.array(plan["power_w"]["cruise"]) > 0.995 * ac.limits.cruise_power_max_w)),
            "lift_power_zero_time_s": _first_time_below(plan, 1e3),
-           "off_branch_stations": sol.off_branch_stations,
+           "regularization_j": sol.regularization_j,
            "resim": {"energy_rel_diff": cmp["energy_rel_diff"], "final_speed_rel_diff": cmp["final_speed_rel_diff"],
                      "final_altitude_diff_m": cmp["final_altitude_diff_m"], "violations": cmp["violations"],
                      "wall_s": resim_wall}}
@@ -107,8 +109,8 @@ def main():
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for case in args.cases.split(","):
-        cfg, transcription, *model = case.split(":")
-        rows.append(run_case(cfg, transcription, ROOT / "docs" / "figures", *model))
+        cfg, transcription = case.split(":")
+        rows.append(run_case(cfg, transcription, ROOT / "docs" / "figures"))
         # written after every case, so a stopped run keeps what it measured
         out.with_suffix(".json").write_text(json.dumps(rows, indent=1))
         out.with_suffix(".md").write_text(markdown(rows))

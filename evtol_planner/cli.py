@@ -32,8 +32,10 @@ def _print_plan_summary(plan, aircraft):
 
 def cmd_plan(args):
     from .config import load_aircraft
-    from .ocp.problem import ProblemCache, PlanRequest
-    from .plan import plan_from_solution, write_csv, write_json
+    from .ocp.cache import ProblemCache
+    from .request import PlanRequest
+    from .io import write_json
+    from .plan import plan_from_solution, write_csv
 
     aircraft = load_aircraft(args.config)
     req = PlanRequest(final_speed_m_s=args.final_speed_m_s or 0.0, num_control_points=args.control_points or 0,
@@ -44,7 +46,7 @@ def cmd_plan(args):
             print(f"  iter {p.iteration:4d}  E = {p.objective / 1e6:9.4f} MJ  infeasibility = {p.constraint_violation:.2e}  "
                   f"({p.elapsed_s:.1f} s)", file=sys.stderr, flush=True)
 
-    solution = ProblemCache(aircraft, rotor_model=args.rotor_model).solve(req, on_progress=progress)
+    solution = ProblemCache(aircraft).solve(req, on_progress=progress)
     plan = plan_from_solution(solution, aircraft)
     _print_plan_summary(plan, aircraft)
     if args.json:
@@ -61,7 +63,8 @@ def cmd_simulate(args):
     from .config import load_aircraft
     from .ocp.resimulate import compare, resimulate, schedule_from_plan
     from .ocp.splines import TabulatedSchedule
-    from .plan import read_control_csv, read_plan, write_json
+    from .io import write_json
+    from .plan import read_control_csv, read_plan
 
     path = Path(args.input)
     if path.suffix.lower() == ".csv":
@@ -112,8 +115,8 @@ def cmd_rotor(args):
             records.append({"rpm": rpm, "axial_speed_m_s": v, "thrust_n": t, "torque_nm": q, "power_w": p,
                             "ct": ct, "cq": cq, "cp": cp, "efficiency": eff})
     if args.json:
-        from .plan import _clean
-        print(json.dumps(_clean(records), indent=1))
+        from .io import json_clean
+        print(json.dumps(json_clean(records), indent=1))
     else:
         print(f"{'rpm':>8s} {'V m/s':>7s} {'T N':>11s} {'Q N·m':>10s} {'P W':>11s} {'CT':>9s} {'CP':>9s} {'eta':>7s}")
         for r in records:
@@ -167,7 +170,7 @@ def cmd_study(args):
     from . import studies as S
 
     if not (math.isfinite(args.point_time_limit) and args.point_time_limit >= 0):
-        from .ocp.problem import RequestError
+        from .request import RequestError
         raise RequestError("--point-time-limit", args.point_time_limit,
                            f"a finite number of seconds ≥ 0 (0: {S.POINT_TIME_LIMIT_S:.0f} s)")
     setup = S.study_setup(args.kind, args.config, args.intervals, args.control_points, args.point_time_limit)
@@ -221,9 +224,6 @@ def build_parser():
     p.add_argument("--final-speed-m-s", type=float)
     p.add_argument("--transcription", choices=["collocation", "trapezoidal", "paper"], default="collocation")
     p.add_argument("--intervals", type=int, help="transcription intervals (default 60 collocation and trapezoidal / 30 paper)")
-    p.add_argument("--rotor-model", choices=["map", "lifted"], default="map",
-                   help="rotors in the NLP: 'map' (default), the BEM reduced exactly to c_T(ψ), c_Q(ψ) per rotor, or "
-                        "'lifted', every station's inflow angle an NLP variable (slower)")
     p.add_argument("--json"), p.add_argument("--csv"), p.add_argument("--plot")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_plan)
@@ -277,8 +277,8 @@ def build_parser():
 def main(argv=None):
     args = build_parser().parse_args(argv)
     from .config import ConfigError
-    from .ocp.problem import RequestError
     from .plan import PlanFileError
+    from .request import RequestError
     from .telemetry.bag import RecordingError
     try:
         return args.func(args)

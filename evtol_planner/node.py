@@ -24,7 +24,8 @@ from evtol_msgs.msg import RotorSpeedSetpoint, TransitionPlan
 from evtol_msgs.srv import PlanTransition as PlanTransitionSrv
 
 from .config import load_aircraft
-from .ocp.problem import ProblemCache, RequestError, resolve_request
+from .ocp.cache import ProblemCache
+from .request import RequestError, resolve_request
 from .ocp.resimulate import schedule_from_plan
 from .plan import plan_from_solution
 from .ros_convert import plan_to_msg, request_from_msg

@@ -1,16 +1,16 @@
-"""The Plan: what a solve produces, as JSON/CSV (schema in docs/plan_schema.md) and back."""
+"""The Plan: what a solve produces, as JSON/CSV (fields in docs/plan_schema.md) and back."""
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
-import os
-import tempfile
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
+from .io import atomic_write_text
 from .model.dynamics import ROTOR_GROUPS, STATE_NAMES, horizontal_speed_m_s, transition_efficiency
 
 PAPER_TABLE_4 = {"efficiency": 0.2467, "energy_j": 16.18e6, "duration_s": 13.49, "final_x_m": 356.0,
@@ -31,8 +31,10 @@ def plan_from_solution(solution, aircraft) -> dict:
         "solver": {"status": s.status, "iterations": s.iterations,
                    "wall_time_s": s.build_time_s + s.solve_time_s,
                    "build_time_s": s.build_time_s, "solve_time_s": s.solve_time_s,
-                   "max_bem_residual": s.max_bem_residual, "attempts": list(s.attempts or []),
-                   "off_branch_stations": s.off_branch_stations},
+                   "attempts": list(s.attempts or [])},
+        # the objective is E + R; E (energy_j) never includes R (docs/model.md)
+        "regularization": {**s.regularization.to_dict(), "value_j": s.regularization_j,
+                           "relative_to_energy": s.regularization_j / s.energy_j if s.energy_j else None},
         "transcription": s.request.transcription,
         "rotor_model": s.rotor_model,
         "intervals": s.request.intervals,
@@ -52,34 +54,6 @@ def plan_from_solution(solution, aircraft) -> dict:
     }
 
 
-def _clean(obj):
-    """JSON has no NaN/inf: write them as null."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    return obj
-
-
-def atomic_write_text(path, text: str):
-    """Writes to a temporary file in the same folder, then renames: never a half-written file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def write_json(plan: dict, path):
-    atomic_write_text(path, json.dumps(_clean(plan), indent=1))
 
 
 def write_csv(plan: dict, path):
@@ -92,8 +66,6 @@ def write_csv(plan: dict, path):
                      *[plan["power_w"][g][k] for g in ROTOR_GROUPS],
                      plan["alpha_rad"][k] if k < len(plan["alpha_rad"]) else "",
                      plan["lift_n"][k] if k < len(plan["lift_n"]) else ""])
-    import io
-
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(header)

@@ -3,12 +3,11 @@ and Fig 4 (states, angle of attack and wing lift) for a plan, optionally overlai
 re-simulation or a flown recording in the same schema."""
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from .io import atomic_path
 from .model.dynamics import ROTOR_GROUPS
 
 GROUP_LABELS = {"lift_front": "front lift", "lift_rear": "rear lift", "cruise": "cruise"}
@@ -84,16 +83,11 @@ def plot_plan(plan: dict, aircraft, path, overlay: dict | None = None, overlay_l
             ax.set_xlabel("time [s]")
             ax.grid(alpha=0.3)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
+        with atomic_path(path, suffix=".png") as tmp:
+            fig.savefig(tmp, dpi=110)
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 from evtol_msgs.msg import TransitionPlan
 
 from .model.dynamics import ROTOR_GROUPS, STATE_NAMES
-from .ocp.problem import PlanRequest
+from .request import PlanRequest
 
 
 def request_from_msg(goal) -> PlanRequest:

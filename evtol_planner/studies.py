@@ -50,7 +50,8 @@ def solve_point(task: dict, warm: dict | None = None):
     the best optimum found at every point instead of whichever basin the chain fell into.
     Built problems are kept per worker process, so a worker builds each structure once."""
     from .config import load_aircraft
-    from .ocp.problem import PlanRequest, ProblemCache, resolve_request
+    from .ocp.cache import ProblemCache
+    from .request import PlanRequest, resolve_request
 
     key = task.get("config") or ""
     if key not in _CACHES:
@@ -65,21 +66,21 @@ def solve_point(task: dict, warm: dict | None = None):
                                           lift_rotor_diameter_m=task.get("lift_rotor_diameter_m", 0.0),
                                           cruise_rotor_diameter_m=task.get("cruise_rotor_diameter_m", 0.0)), ac)
         problem = cache.get(req)
-        starts = [("initial guess", None, None)]
+        starts = [("initial guess", None)]
         if warm is not None:
-            starts.insert(0, ("neighbour", *problem.warm_start_from(warm["control_points"], warm["z"],
-                                                                    warm["multipliers"])))
+            starts.insert(0, ("neighbour", problem.warm_start_from(warm["control_points"], warm["z"])))
         solutions = []
-        for name, z0, multipliers in starts:
+        for name, z0 in starts:
             # (a warm start that failed has already been retried from the initial guess)
             if solutions and (time.perf_counter() > t0 + limit or len(solutions[-1][1].attempts or []) > 1):
                 break
-            solutions.append((name, problem.solve(req, initial_z=z0, initial_multipliers=multipliers,
+            solutions.append((name, problem.solve(req, initial_z=z0,
                                                   should_stop=lambda: time.perf_counter() > t0 + limit)))
     except Exception as exc:        # a failed point is a record, never the end of the sweep
         return dict(task, status=f"error: {exc}", success=False, wall_s=time.perf_counter() - t0), warm
     succeeded = [(n, s) for n, s in solutions if s.success]
-    start, sol = min(succeeded, key=lambda ns: ns[1].energy_j) if succeeded else solutions[0]
+    start, sol = (min(succeeded, key=lambda ns: ns[1].energy_j + ns[1].regularization_j) if succeeded
+                  else solutions[0])
     from .model.dynamics import transition_efficiency
     eff = float(transition_efficiency(sol.request.mass_kg, ac.gravity_m_s2, sol.states[0], sol.states[-1], sol.energy_j))
     status = sol.status
@@ -99,7 +100,7 @@ def solve_point(task: dict, warm: dict | None = None):
         record["power_w"] = sol.power_w.T.tolist()
     if not sol.success:
         return record, warm          # the next point starts from the last good optimum
-    return record, {"control_points": sol.request.num_control_points, "z": sol.z, "multipliers": sol.multipliers}
+    return record, {"control_points": sol.request.num_control_points, "z": sol.z}
 
 
 def refinement_tasks(control_points, config=None, intervals=0):
@@ -204,7 +205,7 @@ def run_sweep(tasks, out_path=None, workers=None, scheduler=None, resume=False, 
     is written to ``out_path`` (JSON, atomically replaced) as soon as its point finishes
     (a seed that is not one of the tasks is kept under "seed"); with ``resume`` the tasks
     recorded there as successful are skipped (the seed is solved again for its warm start)."""
-    from .plan import atomic_write_text
+    from .io import atomic_write_text
 
     done = {}
     if resume and out_path and Path(out_path).exists():

@@ -1,6 +1,6 @@
 """A compiled RK4 step of the same physics, for real-time simulation.
 
-The model is the optimizer's CasADi node function (the one physics definition, eqs 1–6, 14–21).
+The model is ``model.symbolic.bem_node_function`` (the one physics definition, eqs 1–6, 14–21).
 Each RK4 stage solves the BEM inflow angles by Newton from the previous stage's angles (the
 flow changes little within a step), clipped to (−π/2, π/2). A table polar enters as its own
 cubic spline pieces around each station's current α (``LocalPiecesPolar``: exact, a few
@@ -20,12 +20,12 @@ import casadi as ca
 import numpy as np
 
 from evtol_planner.model.airfoil import PIECE_ROWS, TablePolar
-from evtol_planner.ocp.compiled import compiled_library
-from evtol_planner.ocp.problem import build_node_function, rotor_groups
+from evtol_planner.compiled import compiled_library
+from evtol_planner.model.symbolic import bem_node_function, rotor_groups
 
 NEWTON_ITERATIONS = (2, 1, 1, 1)   # per stage; stage 1 starts from the last step's end at new Ω
 CAREFUL_NEWTON_ITERATIONS = 4   # the retry of a step the fast kernel did not converge
-RESIDUAL_TOL = 1e-8          # normalized BEM residual (see build_node_function)
+RESIDUAL_TOL = 1e-8          # normalized BEM residual (see model.symbolic.bem_node_function)
 PHI_LIMIT = 0.5 * np.pi - 1e-6
 STEP_INPUTS = ("y", "omega", "phi", "phi_rate", "h", "pieces")
 STEP_OUTPUTS = ("y_next", "phi", "residual", "ydot", "power", "thrust", "torque", "alpha", "lift", "margin",
@@ -37,18 +37,20 @@ def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Fun
     (y_next, Φ, max |residual|, ẏ, rotor power (3), thrust (3), torque (3), α, L, piece margin,
     dΦ/dt over this step, Φ at the step's start), ẏ…L at the step's start; the margin is the
     smallest distance of any evaluated α inside its pieces (< 0: the pieces are stale)."""
-    node = build_node_function(aircraft, polar_pieces=True)
-    n_phi = node.size1_in(2)
+    node = bem_node_function(aircraft, polar_pieces=True)
+    n_phi = node.size1_in("phi")
     p = ca.DM([aircraft.mass_kg, aircraft.lift_rotor.radius_m, aircraft.cruise_rotor.radius_m])
     x, om, phi = ca.SX.sym("x", 6), ca.SX.sym("om", 3), ca.SX.sym("phi", n_phi)
     pieces = ca.SX.sym("pieces", PIECE_ROWS * n_phi)
-    xdot, power, residual, alpha, lift, thrust, torque, total = node(x, om, phi, p, pieces)
+    out = node(state=x, omega=om, phi=phi, p=p, pieces=pieces)
+    residual = out["residual"]
     slope = ca.diag(ca.jacobian(residual, phi))      # stations are independent: R'(φ) is diagonal
     slope = ca.if_else(ca.fabs(slope) < 1e-12, 1e-12, slope)
     newton = ca.Function("sim_newton", [x, om, phi, pieces],
                          [ca.cse(ca.fmin(ca.fmax(phi - residual / slope, -PHI_LIMIT), PHI_LIMIT))])
     model = ca.Function("sim_model", [x, om, phi, pieces],
-                        [ca.vertcat(xdot, total), ca.mmax(ca.fabs(residual)), power, thrust, torque, alpha, lift])
+                        [ca.vertcat(out["xdot"], out["total_power"]), ca.mmax(ca.fabs(residual)), out["power"],
+                         out["thrust"], out["torque"], out["alpha"], out["lift"]])
     margin = ca.Function("sim_margin", [phi, pieces], [_piece_margin(aircraft, phi, pieces, n_phi)])
     y, omega, phi0, h = ca.MX.sym("y", 7), ca.MX.sym("omega", 3), ca.MX.sym("phi", n_phi), ca.MX.sym("h")
     rate = ca.MX.sym("phi_rate", n_phi)

@@ -41,13 +41,13 @@ _NODES = {}
 
 
 def _numeric_vs_casadi(ac, state, speeds):
-    from evtol_planner.ocp.problem import build_node_function
-    node = _NODES.setdefault(ac.name, build_node_function(ac))
+    from evtol_planner.model.symbolic import bem_node_function
+    node = _NODES.setdefault(ac.name, bem_node_function(ac))
     out = evaluate_model(ac, state, speeds)
     phi = np.concatenate([out.phi_rad[0][0], out.phi_rad[0][1], out.phi_rad[1]])
     p = [ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m]
-    res = node(state, speeds, phi, p)
-    return out, [np.asarray(r).ravel() for r in res]
+    res = node(state=state, omega=speeds, phi=phi, p=p)
+    return out, {k: np.asarray(v).ravel() for k, v in res.items()}
 
 
 @settings(max_examples=30, deadline=None)
@@ -58,13 +58,14 @@ def test_backends_agree(paper_aircraft, default_aircraft, u, w, theta, q, h, lif
     """The numeric model and the CasADi node (at the numeric model's inflow angles) agree to
     1e-9. Except where a station has no momentum solution (a stopped rotor in descent, w > 0):
     the numeric model then uses blade-element loads without induction, which the CasADi form
-    cannot represent (its BEM residual is not zero there, so the optimizer's lifted BEM
-    constraint excludes such states, and the simulator's kernel hands them to the numeric model)."""
+    cannot represent (its BEM residual is not zero there, and the simulator's kernel hands such
+    states to the numeric model)."""
     from evtol_planner.model.bem import momentum_solution_exists, station_geometry
     for ac in (paper_aircraft, default_aircraft):
         state = np.array([u, w, theta, q, 0.0, h])
         speeds = np.array([lift, 0.9 * lift, cruise])
-        out, (xdot, power, residual, *_ ) = _numeric_vs_casadi(ac, state, speeds)
+        out, node = _numeric_vs_casadi(ac, state, speeds)
+        xdot, power, residual = node["xdot"], node["power"], node["residual"]
         assert np.all(np.isfinite(out.derivative))
         exists = np.concatenate([momentum_solution_exists(speeds[0], -w, ac.lift_rotor, station_geometry(ac.lift_rotor)),
                                  momentum_solution_exists(speeds[1], -w, ac.lift_rotor, station_geometry(ac.lift_rotor)),

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from evtol_planner.model.dynamics import transition_efficiency
-from evtol_planner.ocp.problem import PlanRequest, ProblemCache, RequestError, resolve_request
+from evtol_planner.ocp.cache import ProblemCache
+from evtol_planner.request import PlanRequest, RequestError, resolve_request
 from evtol_planner.ocp.resimulate import compare, resimulate, schedule_from_plan
 from evtol_planner.plan import plan_from_solution
 
@@ -64,16 +65,16 @@ def test_resimulation_reproduces_the_plan(solved):
 @pytest.mark.parametrize("group, knot, step_rad_s", [(2, 1, -0.5), (0, 2, 0.5), (1, 3, -0.5), (2, 4, 0.5)])
 def test_optimum_is_a_minimum_under_pinned_controls(solved, group, knot, step_rad_s):
     """Pin one control point 0.5 rad/s away from the optimum and re-optimize everything else
-    (primal-dual warm start): E never drops below E*. The directions are feasible ones: the
+    (warm start): E never drops below E*. The directions are feasible ones: the
     cruise rotor runs at its power limit early on, so +0.5 rad/s there has no feasible point."""
     ac, sol, plan = solved
     problem = _CACHES["paper"].get(sol.request)
     value = sol.control_points_rad_s[group, knot] + step_rad_s
-    pinned = problem.solve(sol.request, initial_z=sol.z, initial_multipliers=sol.multipliers,
-                           fixed_control_points={(group, knot): value})
+    pinned = problem.solve(sol.request, initial_z=sol.z, fixed_control_points={(group, knot): value})
     assert pinned.success, pinned.attempts
     assert pinned.control_points_rad_s[group, knot] == pytest.approx(value, abs=1e-9)
-    assert pinned.energy_j >= sol.energy_j * (1 - 1e-7)
+    objective = sol.energy_j + sol.regularization_j
+    assert pinned.energy_j + pinned.regularization_j >= objective * (1 - 1e-7)
     print(f"group {group} knot {knot} {step_rad_s:+.0f} rad/s: E {pinned.energy_j / sol.energy_j - 1:+.2e} relative")
 
 
@@ -86,18 +87,14 @@ def test_bad_requests_name_the_field(paper_aircraft, field, value):
     assert field in str(exc.value) and "allowed range" in str(exc.value)
 
 
-@pytest.mark.parametrize("rotor_model", ["map", "lifted"])
-def test_default_aircraft_plan_flies_as_planned_on_the_canonical_bem_root(default_aircraft, rotor_model):
+def test_default_aircraft_plan_flies_as_planned_through_the_full_bem(default_aircraft):
     """The stalling polar gives the cruise rotor several BEM roots at low speed, and the
-    canonical one (the numeric model's) jumps where a stalled station's root ends in a fold.
-    The lifted NLP must stay on the canonical root (measured before the slope constraint and
-    branch passes: −2 % final speed, +4 m altitude); the map has it built in, its steps
-    smoothed. Either way the plan re-simulates through the full BEM. 20 intervals."""
+    canonical one (the numeric model's) jumps where a stalled station's root ends in a fold;
+    the map has it built in, its steps smoothed. The plan re-simulates through the full BEM
+    at every station. 20 intervals."""
     ac = default_aircraft
-    sol = ProblemCache(ac, rotor_model=rotor_model).solve(PlanRequest(intervals=20))
+    sol = ProblemCache(ac).solve(PlanRequest(intervals=20))
     assert sol.success, sol.attempts
-    if rotor_model == "lifted":
-        assert sol.off_branch_stations == 0 and sol.max_bem_residual < 1e-6, sol.attempts
     plan = plan_from_solution(sol, ac)
     resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0], rtol=1e-7, atol=1e-7)
     cmp = compare(plan, resim, ac)
@@ -105,17 +102,6 @@ def test_default_aircraft_plan_flies_as_planned_on_the_canonical_bem_root(defaul
     assert abs(cmp["energy_rel_diff"]) < 5e-3
     assert abs(cmp["final_speed_rel_diff"]) < 5e-3
     assert abs(cmp["final_altitude_diff_m"]) < 0.5
-
-
-def test_paper_march_refused_for_table_polars_only_with_the_lifted_model(default_aircraft, paper_aircraft):
-    """The lifted paper march with a spline polar exhausts memory (OOM-killed at 24 GB): refused
-    up front with the field named, never attempted. With the rotor map (the default) the march
-    calls the maps' splines and is allowed for any polar."""
-    with pytest.raises(RequestError) as exc:
-        resolve_request(PlanRequest(transcription="paper"), default_aircraft, rotor_model="lifted")
-    assert "transcription" in str(exc.value) and "collocation" in str(exc.value)
-    assert resolve_request(PlanRequest(transcription="paper"), paper_aircraft, rotor_model="lifted").transcription == "paper"
-    assert resolve_request(PlanRequest(transcription="paper"), default_aircraft).transcription == "paper"
 
 
 def test_paper_march_with_the_map_is_one_problem_per_diameter_and_reports_its_error(paper_aircraft):

@@ -7,7 +7,9 @@ import pytest
 
 from evtol_planner.model import rotor_map as RM
 from evtol_planner.model.bem import rotor_loads
-from evtol_planner.ocp import problem as P
+from evtol_planner.model import symbolic as P
+from evtol_planner.model.atmosphere import density_kg_m3
+from evtol_planner.model.dynamics import rotor_axial_speeds_m_s
 
 
 @pytest.mark.parametrize("which", ["lift", "cruise"])
@@ -83,23 +85,24 @@ def test_map_node_has_the_maps_derivatives(default_aircraft):
     finite differences of the numeric map: thrust and torque of every rotor, first and second
     derivatives with respect to (u, w, Ω)."""
     ac = default_aircraft
-    node = P.build_map_node_function(ac)
+    node = P.map_node_function(ac)
     maps = [RM.rotor_map(ac.lift_rotor)] * 2 + [RM.rotor_map(ac.cruise_rotor)]
     radii = (ac.lift_rotor.radius_m, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m)
     p = [ac.mass_kg, radii[0], radii[2]]
     x, om = ca.SX.sym("x", 6), ca.SX.sym("om", 3)
-    q = ca.SX.sym("q", node.size1_in(3))
+    q = ca.SX.sym("q", node.size1_in("q"))
     v = ca.vertcat(x[0], x[1], om)
-    loads = ca.vertcat(*node(x, om, p, q)[4:6])             # thrust[3], torque[3]
+    out = node(state=x, omega=om, p=p, q=q)
+    loads = ca.vertcat(out["thrust"], out["torque"])
     fn = ca.Function("f", [x, om, q], [loads, ca.jacobian(loads, v)])
 
     def data(state, omega):
-        return P.rotor_map_data_numeric(maps, radii, state[None, :], omega[:, None]).ravel()
+        return P.map_point_data(maps, radii, state[None, :], omega[:, None]).ravel()
 
     def numeric(vv):
         state = np.array([vv[0], vv[1], 0.02, 0.0, 50.0, 100.0])
-        rho = float(P.density_kg_m3(100.0))
-        axial = P.rotor_axial_speeds_m_s(vv[0], vv[1])
+        rho = float(density_kg_m3(100.0))
+        axial = rotor_axial_speeds_m_s(vv[0], vv[1])
         out = [m.loads(o, a, rho) for m, o, a in zip(maps, vv[2:], axial)]
         return np.array([o[0] for o in out] + [o[1] for o in out]).ravel(), state
 

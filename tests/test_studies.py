@@ -78,23 +78,22 @@ def test_every_point_is_on_file_as_soon_as_it_finishes(tmp_path):
 def test_warm_start_across_control_points_keeps_the_trajectory():
     """From N = 4 to N = 7 knots (a superset of the 4: the coarse natural spline is one of the
     fine ones) the fitted knots reproduce the rotor speeds at every evaluation point; T, the
-    states, Ω and Φ are carried over unchanged, and so are the constraint multipliers."""
+    states and Ω are carried over unchanged."""
     from evtol_planner.config import load_aircraft
-    from evtol_planner.ocp.problem import PlanRequest, TransitionProblem, resolve_request
+    from evtol_planner.ocp.problem import TransitionProblem
     from evtol_planner.ocp.splines import natural_spline_matrix
+    from evtol_planner.request import PlanRequest, resolve_request
     ac = load_aircraft(None)
     coarse = TransitionProblem(ac, 4, "collocation", 10)
     fine = TransitionProblem(ac, 7, "collocation", 10)
     z4 = coarse.initial_guess(resolve_request(PlanRequest(num_control_points=4, intervals=10), ac))
     c4 = z4[:12].reshape(4, 3)
-    S4, S7 = (natural_spline_matrix(n, coarse.eval_fractions) for n in (4, 7))
-    lam = (np.arange(coarse.nz, dtype=float), np.arange(coarse.ng, dtype=float))
-    z7, (lam_z, lam_g) = fine.warm_start_from(4, z4, lam)
-    assert z7.size == fine.nz and fine.ng == coarse.ng
+    S4, S7 = (natural_spline_matrix(n, coarse.fractions) for n in (4, 7))
+    z7 = fine.warm_start_from(4, z4)
+    assert z7.size == fine.layout.size and fine.constraints.size == coarse.constraints.size
     assert np.allclose(S7 @ z7[:21].reshape(7, 3), S4 @ c4, atol=1e-12)
     assert np.array_equal(z7[21:], z4[12:])
-    assert np.array_equal(lam_z[21:], lam[0][12:]) and not lam_z[:21].any() and lam_g is lam[1]
-    assert np.array_equal(fine.warm_start_from(7, z7)[0], z7)        # the same N: unchanged
+    assert np.array_equal(fine.warm_start_from(7, z7), z7)        # the same N: unchanged
 
 
 def test_continuation_chains_start_next_to_the_seed():
@@ -129,32 +128,33 @@ def test_refinement_power_error_is_the_stated_relative_l2_norm():
     assert S.refinement_summary([bare, datum])["power_monotone"] is None
 
 
-def test_a_warm_started_point_keeps_the_lower_energy_of_its_two_starts(default_aircraft, monkeypatch):
+def test_a_warm_started_point_keeps_the_lower_objective_of_its_two_starts(default_aircraft, monkeypatch):
     """solve_point solves a warm-started point from its neighbour and from the initial guess
-    and keeps the lower successful energy, listing both (stub problem: energies chosen so that
-    each start wins once; a failed start never wins)."""
+    and keeps the lower successful objective E + R, listing both (stub problem: energies chosen
+    so that each start wins once; a failed start never wins; a lower E with a larger R loses)."""
     from types import SimpleNamespace
 
-    def solution(energy, success=True):
+    def solution(energy, success=True, regularization_j=0.0):
         return SimpleNamespace(success=success, status="Solve_Succeeded" if success else "Infeasible_Problem_Detected",
                                energy_j=energy, duration_s=10.0, iterations=5, attempts=[],
                                request=SimpleNamespace(mass_kg=default_aircraft.mass_kg, num_control_points=4),
                                states=np.array([[0.1, 0, 0, 0, 0, 100.0], [45.0, 0, 0, 0, 300.0, 100.0]]),
                                control_points_rad_s=np.zeros((3, 4)), time_s=np.array([0.0, 10.0]),
-                               power_w=np.zeros((2, 3)), z=np.array([energy]), multipliers=None)
+                               power_w=np.zeros((2, 3)), z=np.array([energy]),
+                               regularization_j=regularization_j)
 
     class StubProblem:
         def __init__(self, energies):
             self.energies = energies
 
-        def warm_start_from(self, n, z, multipliers):
-            return z, multipliers
+        def warm_start_from(self, n, z):
+            return z
 
-        def solve(self, req, initial_z=None, initial_multipliers=None, should_stop=None):
+        def solve(self, req, initial_z=None, should_stop=None):
             return self.energies["neighbour" if initial_z is not None else "initial guess"]
 
     task = {"key": "N=4", "control_points": 4}
-    warm = {"control_points": 4, "z": np.array([1.0]), "multipliers": None}
+    warm = {"control_points": 4, "z": np.array([1.0])}
     for energies, expected in (({"neighbour": solution(3.0), "initial guess": solution(2.0)}, "initial guess"),
                                ({"neighbour": solution(2.0), "initial guess": solution(3.0)}, "neighbour"),
                                ({"neighbour": solution(3.0), "initial guess": solution(1.0, success=False)}, "neighbour")):
@@ -165,12 +165,16 @@ def test_a_warm_started_point_keeps_the_lower_energy_of_its_two_starts(default_a
         assert [s["start"] for s in record["starts"]] == ["neighbour", "initial guess"]
         assert record["energy_j"] == min(s.energy_j for s in energies.values() if s.success)
         assert next_warm["z"][0] == record["energy_j"]
+    smoother = {"neighbour": solution(2.0, regularization_j=1.5), "initial guess": solution(3.0)}
+    monkeypatch.setitem(S._CACHES, "", SimpleNamespace(aircraft=default_aircraft, get=lambda req: StubProblem(smoother)))
+    record, _ = S.solve_point(task, warm)
+    assert record["start"] == "initial guess" and record["energy_j"] == 3.0
     # the seed (no neighbour) has a single start; so has a point whose warm start failed and
     # was retried from the initial guess inside the solve
     record, _ = S.solve_point(task, None)
     assert [s["start"] for s in record["starts"]] == ["initial guess"]
     retried = solution(2.5)
-    retried.attempts = ["warm start: Maximum_Iterations_Exceeded", "Solve_Succeeded"]
+    retried.attempts = ["warm start: Maximum_Iterations_Exceeded", "initial guess: Solve_Succeeded"]
     stub = SimpleNamespace(aircraft=default_aircraft,
                            get=lambda req: StubProblem({"neighbour": retried, "initial guess": solution(1.0)}))
     monkeypatch.setitem(S._CACHES, "", stub)

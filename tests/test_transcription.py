@@ -1,17 +1,17 @@
-"""The collocation NLP's assembled derivatives are CasADi's own, and the polar's Taylor data
-reproduce the spline's value, slope and curvature."""
+"""The collocation NLP's assembled derivatives are CasADi's own, and the schemes' defects and
+quadratures are exact to their stated degree."""
 import casadi as ca
 import pytest
 import numpy as np
 import scipy.sparse as sp
 
-from evtol_planner.ocp import problem as P
+from evtol_planner.ocp.transcriptions import HERMITE_SIMPSON, TRAPEZOIDAL
 from evtol_planner.ocp.separable import SeparableNLP
 
 
 def test_separable_derivatives_equal_automatic_differentiation():
-    """A random partially separable NLP with a shared variable (like T): the scattered Jacobian,
-    gradient and Hessian equal CasADi's AD of the same f, g."""
+    """A random partially separable NLP with a shared variable (like T) and a quadratic term:
+    the scattered Jacobian, gradient and Hessian equal CasADi's AD of the same f, g."""
     rng = np.random.default_rng(3)
     w, pp, q = ca.SX.sym("w", 3), ca.SX.sym("pp", 1), ca.SX.sym("q", 1)
     y = ca.vertcat(w[0] * w[1] * w[2], ca.sin(w[0]) * pp * q, w[2] ** 3 * w[1] + ca.exp(w[1] * w[0]))
@@ -21,8 +21,10 @@ def test_separable_derivatives_equal_automatic_differentiation():
     A = sp.random(7, nz, density=0.4, random_state=1)
     B = sp.random(7, 3 * M, density=0.4, random_state=2)
     weights = rng.normal(size=3 * M)
+    H = sp.random(nz, nz, density=0.2, random_state=4)
+    H = sp.csc_matrix(H + H.T)          # a quadratic term ½ zᵀ H z (the regularization's form)
     nlp = SeparableNLP(point, index, nz, 1, A, B, weights, lambda p: p,
-                       point_data=lambda z, p: ca.DM(rng.normal(size=(1, M))))
+                       point_data=lambda z, p: ca.DM(rng.normal(size=(1, M))), objective_hessian=H)
     z, p = nlp.nlp["x"], nlp.nlp["p"]
     lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", 7)
     lagrangian = lam_f * nlp.nlp["f"] + ca.dot(lam_g, nlp.nlp["g"])
@@ -49,54 +51,30 @@ def test_separable_derivatives_equal_automatic_differentiation():
         assert np.allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
 
 
-def test_polar_taylor_point_equals_exact_spline_node(default_aircraft):
-    """Node with the polar as Taylor data vs node calling the spline itself: value, Jacobian
-    and Hessian of a random weighting agree at a state in the envelope."""
-    ac = default_aircraft
-    exact, with_data = P.build_node_function(ac), P.build_node_function(ac, polar_data=True)
-    n_phi = exact.size1_in(2)
-    x, om, phi, p = ca.SX.sym("x", 6), ca.SX.sym("om", 3), ca.SX.sym("phi", n_phi), ca.SX.sym("p", 3)
-    q = ca.SX.sym("q", with_data.size1_in(4))
-    v = ca.vertcat(x, om, phi)
-    mu = np.random.default_rng(1).normal(size=6 + 3 + n_phi)
-    y1 = ca.vertcat(*exact(x, om, phi, p)[:3])
-    y2 = ca.vertcat(*with_data(x, om, phi, p, q)[:3])
-    f1 = ca.Function("f1", [v, p], [y1, ca.jacobian(y1, v), ca.hessian(ca.dot(mu, y1), v)[0]])
-    f2 = ca.Function("f2", [v, p, q], [y2, ca.jacobian(y2, v), ca.hessian(ca.dot(mu, y2), v)[0]])
-    phi_mx = ca.MX.sym("phi", n_phi, 1)
-    data = ca.Function("data", [phi_mx], [P.polar_taylor(ac, phi_mx)])
-    rng = np.random.default_rng(0)
-    phi0 = rng.uniform(0.05, 0.9, n_phi)
-    v0 = np.r_[[20.0, 1.0, 0.05, 0.0, 100.0, 100.0], [90.0, 80.0, 120.0], phi0]
-    p0 = [ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m]
-    for a, b in zip(f1(v0, p0), f2(v0, p0, data(phi0))):
-        a, b = np.array(a), np.array(b)
-        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a))
-
-
 def test_hermite_simpson_defects_vanish_on_cubics_and_trapezoid_on_lines():
     """The defect coefficients are exact for the polynomial degree each scheme claims: cubic
     trajectories (HS) and quadratic ones (trapezoid: ẋ linear), and not one degree higher."""
     h = 0.7
 
-    def residuals(transcription, coeffs):
+    def residuals(scheme, coeffs):
         x = np.polynomial.Polynomial(coeffs)
-        stride, defects = P.collocation_defects(transcription)
+        stride, defects = scheme.points_per_interval, scheme.defects
         t = np.linspace(0.3, 0.3 + h, stride + 1)
         X, y = x(t), h * x.deriv()(t) / 2
         return [sum(c * X[o] for o, c in st) + sum(c * y[o] for o, c in yt) for st, yt in defects]
 
-    assert np.allclose(residuals("collocation", [0.4, -1.2, 2.5, 3.1]), 0.0, atol=1e-13)
-    assert np.abs(residuals("collocation", [0, 0, 0, 0, 1.0])).max() > 1e-4
-    assert np.allclose(residuals("trapezoidal", [0.4, -1.2, 0.9]), 0.0, atol=1e-13)
-    assert np.abs(residuals("trapezoidal", [0, 0, 0, 1.0])).max() > 1e-3
+    assert np.allclose(residuals(HERMITE_SIMPSON, [0.4, -1.2, 2.5, 3.1]), 0.0, atol=1e-13)
+    assert np.abs(residuals(HERMITE_SIMPSON, [0, 0, 0, 0, 1.0])).max() > 1e-4
+    assert np.allclose(residuals(TRAPEZOIDAL, [0.4, -1.2, 0.9]), 0.0, atol=1e-13)
+    assert np.abs(residuals(TRAPEZOIDAL, [0, 0, 0, 1.0])).max() > 1e-3
 
 
 def test_quadrature_weights_integrate_their_degree_exactly():
     n = 6
-    for transcription, tau, degree in (("trapezoidal", np.linspace(0, 1, n + 1), 1),
-                                       ("collocation", np.linspace(0, 1, 2 * n + 1), 3)):
-        w = P.quadrature_weights(transcription, n) / n
+    for scheme, tau, degree in ((TRAPEZOIDAL, np.linspace(0, 1, n + 1), 1),
+                                (HERMITE_SIMPSON, np.linspace(0, 1, 2 * n + 1), 3)):
+        assert np.array_equal(scheme.evaluation_fractions(n), tau)
+        w = scheme.quadrature_weights(n) / n
         assert len(w) == len(tau)
         for d in range(degree + 1):
             assert np.dot(w, tau**d) == pytest.approx(1 / (d + 1), rel=1e-12)

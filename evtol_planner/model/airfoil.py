@@ -30,33 +30,6 @@ class AnalyticPolar:
         cd = self.cd0 + self.cd1_per_rad * alpha_rad + self.cd2_per_rad2 * alpha_rad**2
         return cl, cd
 
-    def taylor(self, alpha_rad, ops):
-        """(Cl, dCl/dα, d²Cl/dα², Cd, dCd/dα, d²Cd/dα²) at α."""
-        one = 0 * alpha_rad + 1
-        return (self.cl0 + self.cl_alpha_per_rad * alpha_rad, self.cl_alpha_per_rad * one, 0 * one,
-                self.cd0 + self.cd1_per_rad * alpha_rad + self.cd2_per_rad2 * alpha_rad**2,
-                self.cd1_per_rad + 2 * self.cd2_per_rad2 * alpha_rad, 2 * self.cd2_per_rad2 * one)
-
-    def taylor_numeric(self, alpha_rad):
-        """``taylor`` on numpy arrays."""
-        return self.taylor(np.asarray(alpha_rad, dtype=float), None)
-
-
-@dataclass(frozen=True, eq=False)
-class TaylorPolar:
-    """Second-order Taylor model of a polar about α0 (values and derivatives given, e.g. as
-    CasADi symbols). At α = α0 its value, slope and curvature are the polar's own: the
-    optimizer differentiates this instead of the spline (see ocp/separable.py)."""
-
-    alpha0: object
-    cl: tuple   # (value, slope, curvature)
-    cd: tuple
-
-    def coefficients(self, alpha_rad, ops):
-        d = alpha_rad - self.alpha0
-        return (self.cl[0] + d * (self.cl[1] + 0.5 * d * self.cl[2]),
-                self.cd[0] + d * (self.cd[1] + 0.5 * d * self.cd[2]))
-
 
 PIECE_ROWS = 28   # per station: breakpoints b0..b3, then 3 pieces × (Cl c0..c3, Cd c0..c3)
 
@@ -132,7 +105,6 @@ class TablePolar:
         object.__setattr__(self, "_splines", (make_interp_spline(alpha, cl, k=3),
                                               make_interp_spline(alpha, cd, k=3)))
         object.__setattr__(self, "_casadi_functions", None)
-        object.__setattr__(self, "_taylor_functions", None)
         object.__setattr__(self, "_pieces", None)
 
     @property
@@ -149,39 +121,6 @@ class TablePolar:
                                ca.Function("airfoil_polar", [a], outs, ["alpha"], ["cl", "cd"],
                                            {"never_inline": True}))
         return self._casadi_functions
-
-    def _casadi_taylor(self):
-        import casadi as ca
-
-        if self._taylor_functions is None:
-            a = ca.MX.sym("alpha")
-            outs = []
-            for spline in self._splines:
-                for order in range(3):
-                    s = spline.derivative(order) if order else spline
-                    outs.append(ca.bspline(a, ca.DM(s.c[:len(s.t) - s.k - 1]).T, [list(s.t)], [s.k], 1, {}))
-            object.__setattr__(self, "_taylor_functions", ca.Function("airfoil_taylor", [a], outs))
-        return self._taylor_functions
-
-    def taylor(self, alpha_rad, ops):
-        """(Cl, dCl/dα, d²Cl/dα², Cd, dCd/dα, d²Cd/dα²) at α, an MX row vector (CasADi back end
-        only: the optimizer's polar data); zero slope and curvature where α is clamped."""
-        lo, hi = self.alpha_range_rad
-        inside = (alpha_rad >= lo) * (alpha_rad <= hi)
-        a = ops.fmin(ops.fmax(alpha_rad, lo), hi)
-        values = self._casadi_taylor().map(a.shape[1])(a)
-        return tuple(v if i % 3 == 0 else v * inside for i, v in enumerate(values))
-
-    def taylor_numeric(self, alpha_rad):
-        """``taylor`` on numpy arrays (scipy's splines): the same six values, any shape."""
-        lo, hi = self.alpha_range_rad
-        alpha = np.asarray(alpha_rad, dtype=float)
-        inside = (alpha >= lo) & (alpha <= hi)
-        a = np.clip(alpha, lo, hi)
-        out = []
-        for spline in self._splines:
-            out += [spline(a), spline(a, 1) * inside, spline(a, 2) * inside]
-        return tuple(out)
 
     def _piece_table(self):
         """Breakpoints (the spline's distinct knots) and, per knot interval, the power

@@ -192,15 +192,14 @@ def _scan_grid():
     return np.linspace(PHI_EPS, 0.5 * np.pi - PHI_EPS, SCAN_POINTS)
 
 
-def propeller_root_cells(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry, largest=False):
+def propeller_root_cells(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry):
     """Where R(φ) changes sign on the scan grid of (0, π/2), per station.
 
     → (first_lo, first_hi, found, next_lo): the scan cell of the first (smallest-φ) root,
     whether there is one, and the lower end of the cell of the next root (π/2 where there is
     none). At low advance ratio with a stalling polar, R can have three roots on the inboard
     stations (hysteresis); the canonical solution, as in CCBlade's first-bracket search, is
-    the smallest. [PHI_EPS, next_lo] contains exactly that one root. ``largest`` returns the
-    cell of the largest root instead (the attached-flow branch) as first_lo/first_hi."""
+    the smallest. [PHI_EPS, next_lo] contains exactly that one root."""
     omega = np.asarray(omega_rad_s, dtype=float)[..., None]
     vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
     shape = np.broadcast_shapes(omega.shape, vx.shape, np.shape(geom.r))
@@ -210,8 +209,6 @@ def propeller_root_cells(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: Stati
     change = np.sign(values[:-1]) * np.sign(values[1:]) <= 0
     found = change.any(axis=0)
     first = np.argmax(change, axis=0)
-    if largest:
-        first = len(grid) - 2 - np.argmax(change[::-1], axis=0)
     later = change & (np.arange(len(grid) - 1).reshape((-1,) + (1,) * len(shape)) > first)
     has_next = later.any(axis=0)
     nxt = np.argmax(later, axis=0)
@@ -239,16 +236,14 @@ def momentum_solution_exists(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: S
 
 
 def solve_inflow_angle(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,
-                       tolerance_rad=1e-11, max_iterations=80, guess=None, guess_halfwidth_rad=0.02,
-                       largest_root=False):
+                       tolerance_rad=1e-11, max_iterations=80, guess=None, guess_halfwidth_rad=0.02):
     """φ per station: ``inflow_angle_and_momentum`` without the mask."""
     return inflow_angle_and_momentum(omega_rad_s, axial_speed_m_s, rotor, geom, tolerance_rad, max_iterations,
-                                     guess, guess_halfwidth_rad, largest_root)[0]
+                                     guess, guess_halfwidth_rad)[0]
 
 
 def inflow_angle_and_momentum(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,
-                              tolerance_rad=1e-11, max_iterations=80, guess=None, guess_halfwidth_rad=0.02,
-                              largest_root=False):
+                              tolerance_rad=1e-11, max_iterations=80, guess=None, guess_halfwidth_rad=0.02):
     """(φ, whether momentum theory has a solution) per station (the second is
     ``momentum_solution_exists``, found by the same bracket search at no extra cost).
 
@@ -265,8 +260,7 @@ def inflow_angle_and_momentum(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: 
     change, so the search cannot diverge. With ``guess`` (e.g. the previous time step's φ), the
     search starts from guess ± ``guess_halfwidth_rad`` where that lies in the canonical cell's
     neighbourhood below the next root and R changes sign on it (a few iterations).
-    ``largest_root`` picks the largest root instead (used only for the optimizer's initial
-    guess). ``omega_rad_s`` and ``axial_speed_m_s`` broadcast against the leading axes."""
+    ``omega_rad_s`` and ``axial_speed_m_s`` broadcast against the leading axes."""
     omega = np.asarray(omega_rad_s, dtype=float)[..., None]
     vx = np.asarray(axial_speed_m_s, dtype=float)[..., None]
     shape = np.broadcast_shapes(omega.shape, vx.shape, np.shape(geom.r))
@@ -274,16 +268,7 @@ def inflow_angle_and_momentum(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: 
     def residual(phi):
         return inflow_residual(phi, omega, vx, rotor, geom)
 
-    if largest_root == "any":       # no scan: the first root Illinois meets on (0, π/2)
-        first_lo, first_hi = np.full(shape, PHI_EPS), np.full(shape, 0.5 * np.pi - PHI_EPS)
-        f0, f1 = residual(first_lo), residual(first_hi)
-        found = np.sign(f0) * np.sign(f1) <= 0
-        next_lo = first_hi
-    else:
-        first_lo, first_hi, found, next_lo = propeller_root_cells(omega_rad_s, axial_speed_m_s, rotor, geom,
-                                                                  largest=largest_root)
-    if largest_root:
-        guess = None
+    first_lo, first_hi, found, next_lo = propeller_root_cells(omega_rad_s, axial_speed_m_s, rotor, geom)
     lo = np.where(found, first_lo, PHI_EPS)
     hi = np.where(found, first_hi, 0.5 * np.pi - PHI_EPS)
     f_lo, f_hi = residual(lo), residual(hi)

@@ -27,11 +27,11 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..io import atomic_path, cache_dir
 from .backend import NUMPY
 from .bem import Rotor, aerodynamic_speed_rad_s, rotor_loads
 
@@ -175,10 +175,8 @@ _MAPS: dict = {}
 
 def rotor_map(rotor: Rotor, radius_m: float | None = None) -> RotorMap:
     """The map of ``rotor`` at tip radius ``radius_m`` (default its own): from memory, else
-    from the on-disk cache (``ocp.compiled.cache_dir``), else tabulated now (~0.5 s) and cached
+    from the on-disk cache (``io.cache_dir``), else tabulated now (~0.5 s) and cached
     (written atomically)."""
-    from ..ocp.compiled import cache_dir
-
     radius = float(rotor.radius_m if radius_m is None else radius_m)
     key = _cache_key(rotor, radius)
     if key in _MAPS:
@@ -196,10 +194,8 @@ def rotor_map(rotor: Rotor, radius_m: float | None = None) -> RotorMap:
         c_t, c_q = tabulate_coefficients(rotor, radius, psi)
         table = (psi, c_t, c_q)
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as tmp:
+            with atomic_path(path, suffix=".npz") as tmp:
                 np.savez(tmp, psi=psi, c_thrust=c_t, c_torque=c_q)
-            os.replace(tmp.name, path)
         except OSError:
             pass             # a read-only cache only costs the rebuild next time
     result = RotorMap(radius, *table)

@@ -3,20 +3,20 @@
 A direct-collocation NLP is, apart from linear terms, a sum of copies of the same model
 evaluated at every grid point:
 
-    min_z   wᵀ vec(Y)
+    min_z   wᵀ vec(Y) + ½ zᵀ H z
     s.t.    lbg ≤ A z + B vec(Y) ≤ ubg,        Y[:, k] = φ(z[I[:, k]], p, q_k),   k = 0..M−1,
 
 where φ (the point function) reads only its own slice of variables z[I[:, k]]. The optional
 point data q_k = Q(z, p)[:, k] enter φ without being differentiated: they carry local Taylor
 models of sub-functions whose value, slope and curvature at the current z are exact (the
-airfoil table's spline: see problem.polar_taylor), so φ's first and second derivatives stay
+rotor map's splines: see model.symbolic.map_node_function), so φ's first and second derivatives stay
 exact while the spline is evaluated once, vectorized, outside. Differentiating
 the whole NLP graph at once (CasADi's default) costs colouring and AD over M copies of φ, which
 for the BEM model was ~30 s of set-up. Here φ's Jacobian and the Hessian of μᵀφ are derived
 once, on φ alone (SX), mapped over the grid, and scattered into the global sparse matrices:
 
     ∂g/∂z      = A + B · blockdiag(∂φ/∂w_k) · P_k
-    ∇²_z L     = Σ_k P_kᵀ ∇²_w (μ_kᵀ φ)(w_k) P_k,     μ = reshape(Bᵀ λ_g + σ w)
+    ∇²_z L     = Σ_k P_kᵀ ∇²_w (μ_kᵀ φ)(w_k) P_k + σ H,     μ = reshape(Bᵀ λ_g + σ w)
 
 Exact, and the set-up cost is that of one point, independent of the grid size.
 """
@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from .compiled import compiled
+from ..compiled import compiled
 
 
 def _dm_sparse(matrix) -> ca.DM:
@@ -105,13 +105,14 @@ class SeparableNLP:
 
     def __init__(self, point: ca.Function, index: np.ndarray, nz: int, n_p: int,
                  linear_a, linear_b, objective_weights: np.ndarray, point_parameters, point_data=None,
-                 numeric_point_parameters=None, numeric_point_data=None):
+                 numeric_point_parameters=None, numeric_point_data=None, objective_hessian=None):
         """``point``: SX function (w, p_point, q) → y; ``index``: (nw × M) integer positions of
         each point's w in z; ``linear_a`` (ng × nz) and ``linear_b`` (ng × ny·M): scipy.sparse;
         ``objective_weights``: (ny·M,); ``point_parameters``: MX p (n_p) → p_point;
         ``point_data``: (MX z, MX p) → Q (nq × M), or None when φ takes no data (nq = 0);
         ``numeric_point_parameters`` / ``numeric_point_data``: the same on numpy arrays (then
-        f and g evaluate the compiled φ directly, not through CasADi's graph)."""
+        f and g evaluate the compiled φ directly, not through CasADi's graph);
+        ``objective_hessian``: H (nz × nz, symmetric scipy.sparse) of a quadratic term, or None."""
         self.point = point
         nw, M = index.shape
         ny = point.size1_out(0)
@@ -174,13 +175,15 @@ class SeparableNLP:
             Y = point.map(M)(W, P, Q)
         g = ca.mtimes(A, z) + ca.mtimes(B, ca.vec(Y))
         f = ca.dot(weights, ca.vec(Y))
+        H = _dm_sparse(objective_hessian if objective_hessian is not None else sp.csc_matrix((nz, nz)))
+        f = f + 0.5 * ca.dot(z, ca.mtimes(H, z))
         jac_y = ca.MX(jac_y_pattern, ca.mtimes(jac_y_sum, ca.vec(point_jac.map(M)(W, P, Q))))
         jac_g = A + ca.mtimes(B, jac_y)
         # ∇f = Σ_k P_kᵀ (∂φ/∂w)ᵀ w_k, densified: IPOPT reads it as a dense vector
         vjp = point_vjp.map(M)(W, P, Q, ca.reshape(weights, ny, M))
-        grad_f = ca.densify(ca.MX(grad_pattern, ca.mtimes(grad_sum, ca.vec(vjp))))
+        grad_f = ca.densify(ca.MX(grad_pattern, ca.mtimes(grad_sum, ca.vec(vjp))) + ca.mtimes(H, z))
         mu = ca.reshape(ca.mtimes(B.T, lam_g) + lam_f * weights, ny, M)
-        hess = ca.MX(hess_pattern, ca.mtimes(hess_sum, ca.vec(point_hess.map(M)(W, P, Q, mu))))
+        hess = ca.MX(hess_pattern, ca.mtimes(hess_sum, ca.vec(point_hess.map(M)(W, P, Q, mu)))) + lam_f * ca.triu(H)
         self.nlp = {"x": z, "p": p, "f": f, "g": g}
         self.grad_f = ca.Function("nlp_grad_f", [z, p], [f, grad_f], ["x", "p"], ["f", "grad_f_x"])
         self.jac_g = ca.Function("nlp_jac_g", [z, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"])

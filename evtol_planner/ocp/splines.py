@@ -20,6 +20,20 @@ def natural_spline_matrix(num_control_points: int, fractions) -> np.ndarray:
     return spline(np.asarray(fractions, dtype=float))
 
 
+def curvature_gram_matrix(num_control_points: int) -> np.ndarray:
+    """K with cᵀ K c = ∫₀¹ (d²s/dτ²)² dτ for the natural cubic spline s through the control
+    points c (its bending energy), exactly: s'' is linear between knots (zero at both ends),
+    so with D[j, :] = s''(τ_j) per unit control point and the linear elements' mass matrix G
+    (G_jj = 2h/3 inside, h/3 at the ends, G_j,j±1 = h/6, h = 1/(N−1)), K = Dᵀ G D."""
+    n = num_control_points
+    knots = knot_fractions(n)
+    h = knots[1] - knots[0]
+    second = CubicSpline(knots, np.eye(n), bc_type="natural", axis=0).derivative(2)(knots)   # D (N × N)
+    mass = np.diag(np.full(n, 2 * h / 3)) + np.diag(np.full(n - 1, h / 6), 1) + np.diag(np.full(n - 1, h / 6), -1)
+    mass[0, 0] = mass[-1, -1] = h / 3
+    return second.T @ mass @ second
+
+
 class RotorSpeedSchedule:
     """The three rotor-speed splines of a plan over time: evaluate(t) → (…, 3) rad/s, held at
     the end values outside [0, T] and never negative (a spline may dip between knots)."""

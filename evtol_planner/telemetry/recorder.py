@@ -17,7 +17,7 @@ import threading
 import time
 from pathlib import Path
 
-from ..plan import atomic_write_text
+from ..io import atomic_write_text
 
 TOPICS = [
     ("/planner/plan", "evtol_msgs/msg/TransitionPlan"),

@@ -18,14 +18,9 @@ from pathlib import Path
 
 import casadi as ca
 
+from .io import cache_dir
+
 COMPILE_FLAGS = ["-O2", "-fPIC", "-shared"]
-
-
-def cache_dir() -> Path:
-    if os.environ.get("EVTOL_CACHE_DIR"):
-        return Path(os.environ["EVTOL_CACHE_DIR"])
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "evtol-transition"
 
 
 def compiler() -> str | None:

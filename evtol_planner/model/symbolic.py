@@ -1,0 +1,134 @@
+"""The model at one evaluation point as CasADi functions, built from the one physics definition
+(the same functions the numeric model runs, on the CasADi back end). Outputs are named: call a
+function with keyword inputs and read its outputs by name, e.g. ``node(state=x, …)["xdot"]``.
+
+Two rotor forms:
+  ``bem_node_function``  the BEM at every station with the inflow angles Φ as an input (eq 14's
+                         residual R(Φ) an output): the simulator's kernel solves R = 0 by Newton.
+  ``map_node_function``  every rotor from its map c_T(ψ), c_Q(ψ) (rotor_map.py): no Φ; the
+                         optimizer's model.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+
+from .airfoil import PIECE_ROWS, LocalPiecesPolar, TablePolar
+from .atmosphere import density_kg_m3
+from .backend import CASADI
+from .bem import aerodynamic_speed_rad_s, inflow_residual, integrate_loads, station_geometry, station_loads
+from .dynamics import RotorForces, rotor_axial_speeds_m_s, state_derivative, total_power_w
+from .rotor_map import (advance_angle_rad, reference_speed_squared_m2_s2, thrust_from_coefficient_n,
+                        torque_from_coefficient_nm)
+
+BEM_NODE_OUTPUTS = ("xdot", "power", "residual", "alpha", "lift", "thrust", "torque", "total_power")
+MAP_NODE_OUTPUTS = ("xdot", "power", "alpha", "lift", "thrust", "torque", "total_power", "upper_power")
+MAP_DATA_ROWS = 10   # per rotor: ψ0, then value, slope, curvature of c_T, c_Q and c_Q⁺
+
+
+def rotor_groups(aircraft):
+    """(rotor, slice of Φ rows) for the front lift, rear lift and cruise rotors."""
+    n_l, n_c = aircraft.lift_rotor.num_evaluated, aircraft.cruise_rotor.num_evaluated
+    return ((aircraft.lift_rotor, slice(0, n_l)), (aircraft.lift_rotor, slice(n_l, 2 * n_l)),
+            (aircraft.cruise_rotor, slice(2 * n_l, 2 * n_l + n_c)))
+
+
+def _dynamics_outputs(aircraft, x, p, thrusts, powers):
+    """ẋ (eqs 1–6 with eqs 19–21), α, L and the total power (eq 24) from one rotor of each
+    group's thrust and power."""
+    forces = RotorForces(*thrusts, *powers)
+    xdot, extras = state_derivative(aircraft, [x[i] for i in range(6)], forces, mass_kg=p[0], ops=CASADI)
+    return {"xdot": ca.vertcat(*xdot), "alpha": extras["alpha_rad"], "lift": extras["lift_n"],
+            "total_power": total_power_w(aircraft, forces)}
+
+
+def bem_node_function(aircraft, polar_pieces=False) -> ca.Function:
+    """(state, omega[3], phi, p = [mass, R_lift, R_cruise]) → BEM_NODE_OUTPUTS: ẋ, P per
+    rotor, the normalized BEM residuals R/√(V_tip² + V_x² + 1) (eq 14), α, L, T and Q per rotor,
+    total power (eqs 1–6, 14–21). A table polar enters as a never-inlined spline call; with
+    ``polar_pieces`` it is instead an input ``pieces`` of its exact local spline pieces
+    (PIECE_ROWS × nΦ, ``TablePolar.local_pieces``), so the simulator's step is arithmetic."""
+    groups = rotor_groups(aircraft)
+    n_phi = groups[-1][1].stop
+    x, omega, phi, p = ca.SX.sym("state", 6), ca.SX.sym("omega", 3), ca.SX.sym("phi", n_phi), ca.SX.sym("p", 3)
+    pieces = ca.SX.sym("pieces", PIECE_ROWS * n_phi) if polar_pieces else None
+    rho = density_kg_m3(x[5], CASADI)
+    axial = rotor_axial_speeds_m_s(x[0], x[1])
+    radius = (p[1], p[1], p[2])
+    thrusts, torques, powers, residuals = [], [], [], []
+    for i, (rotor, rows) in enumerate(groups):
+        if pieces is not None and isinstance(rotor.airfoil, TablePolar):
+            d = tuple(pieces[j * n_phi:(j + 1) * n_phi][rows] for j in range(PIECE_ROWS))
+            rotor = replace(rotor, airfoil=LocalPiecesPolar(d, rotor.airfoil.alpha_range_rad))
+        geom = station_geometry(rotor, radius[i], column=True)
+        vx, om, phi_g = axial[i], omega[i], phi[rows]
+        tip_speed = aerodynamic_speed_rad_s(om, CASADI) * geom.r
+        residuals.append(inflow_residual(phi_g, om, vx, rotor, geom, CASADI) / ca.sqrt(tip_speed**2 + vx**2 + 1.0))
+        dt, dq = station_loads(phi_g, om, vx, rho, rotor, geom, CASADI)
+        thrust, torque = integrate_loads(dt, dq, geom, CASADI)
+        thrusts.append(thrust)
+        torques.append(torque)
+        powers.append(torque * om)     # P = QΩ
+    out = _dynamics_outputs(aircraft, x, p, thrusts, powers)
+    out.update(power=ca.vertcat(*powers), residual=ca.vertcat(*residuals), thrust=ca.vertcat(*thrusts),
+               torque=ca.vertcat(*torques))
+    values = [out[name] for name in BEM_NODE_OUTPUTS]
+    if polar_pieces:
+        # the residual and the loads each rebuild the section state (sin φ, the loss factor,
+        # …): common-subexpression elimination shares them in the simulator's kernel (1 sin,
+        # 2 acos per station instead of 8, 4)
+        values = ca.cse(values)
+    inputs = {"state": x, "omega": omega, "phi": phi, "p": p, **({"pieces": pieces} if polar_pieces else {})}
+    return ca.Function("bem_node", list(inputs.values()), values, list(inputs), list(BEM_NODE_OUTPUTS))
+
+
+def map_node_function(aircraft, maps=None) -> ca.Function:
+    """(state, omega[3], p = [mass, R_lift, R_cruise], q = map data) → MAP_NODE_OUTPUTS: the
+    model at one point with every rotor from its map (rotor_map.py), T = ρs²πR² c_T(ψ),
+    Q = ρs²πR³ c_Q(ψ), P = QΩ, and P⁺ = Ω ρs²πR³ c_Q⁺(ψ) ≥ P (``upper_power``, what the power
+    limits hold on). The coefficients enter as second-order Taylor models about ψ0 (q,
+    MAP_DATA_ROWS per rotor, ``map_point_data``): exact value, slope and curvature at the
+    current iterate. With ``maps`` (front, rear, cruise RotorMap) the splines themselves are
+    called instead and there is no q (the paper's march: one symbolic graph)."""
+    x, omega, p = ca.SX.sym("state", 6), ca.SX.sym("omega", 3), ca.SX.sym("p", 3)
+    q = ca.SX.sym("q", MAP_DATA_ROWS * 3) if maps is None else None
+    rho = density_kg_m3(x[5], CASADI)
+    axial = rotor_axial_speeds_m_s(x[0], x[1])
+    radius = (p[1], p[1], p[2])
+    thrusts, torques, powers, upper_powers = [], [], [], []
+    for i in range(3):
+        psi = advance_angle_rad(omega[i], axial[i], radius[i], CASADI)
+        if maps is None:
+            psi0, *data = (q[MAP_DATA_ROWS * i + j] for j in range(MAP_DATA_ROWS))
+            d = psi - psi0
+            c_thrust, c_torque, c_torque_upper = (v + d * (v1 + 0.5 * d * v2) for v, v1, v2 in
+                                                  (data[0:3], data[3:6], data[6:9]))
+        else:
+            c_thrust, c_torque, c_torque_upper = maps[i].casadi_function()(psi)
+        s2 = reference_speed_squared_m2_s2(omega[i], axial[i], radius[i], CASADI)
+        torque = torque_from_coefficient_nm(c_torque, rho, s2, radius[i])
+        thrusts.append(thrust_from_coefficient_n(c_thrust, rho, s2, radius[i]))
+        torques.append(torque)
+        powers.append(torque * omega[i])     # P = QΩ
+        upper_powers.append(torque_from_coefficient_nm(c_torque_upper, rho, s2, radius[i]) * omega[i])
+    out = _dynamics_outputs(aircraft, x, p, thrusts, powers)
+    out.update(power=ca.vertcat(*powers), thrust=ca.vertcat(*thrusts), torque=ca.vertcat(*torques),
+               upper_power=ca.vertcat(*upper_powers))
+    inputs = {"state": x, "omega": omega, "p": p, **({"q": q} if q is not None else {})}
+    return ca.Function("map_node", list(inputs.values()), [out[n] for n in MAP_NODE_OUTPUTS], list(inputs),
+                       list(MAP_NODE_OUTPUTS))
+
+
+def map_point_data(maps, radii, states: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """``map_node_function``'s q (MAP_DATA_ROWS·3 × M) at the points' own advance angles:
+    ``maps`` the three rotors' RotorMaps, ``radii`` their tip radii, ``states`` (M × 6),
+    ``omega`` (3 × M)."""
+    axial = rotor_axial_speeds_m_s(states[:, 0], states[:, 1])
+    rows = []
+    for i in range(3):
+        psi = advance_angle_rad(omega[i], axial[i], radii[i])
+        rows.append(psi)
+        rows.extend(maps[i].taylor_numeric(psi))
+    return np.vstack(rows)

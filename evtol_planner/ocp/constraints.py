@@ -1,0 +1,108 @@
+"""The transition's constraints (paper eqs 22–23, Table 3), each declared once with its bounds.
+
+    0 ≤ P⁺_lift ≤ P_lift,max per rotor,  0 ≤ P⁺_cruise ≤ P_cruise,max   (on the upper power of
+                                                                      the rotor map, ≥ P)
+    0 ≤ Ω ≤ Ω_max,  |θ| ≤ θ_max,  |h − h_0| ≤ Δh                       (path)
+    x(0) = hover trim,  h_f = h_0,  q_f = 0,  ẋ_f ≥ V_f,  Ω_lift,f = 0    (ends)
+
+The altitude band is the paper code's: without it the optimum dives and climbs back, trading
+height for energy, which is not a constant-altitude transition. P_lift,f = QΩ = 0 is imposed as
+Ω_lift,f = 0: the same optima, without the degenerate gradient ∂(QΩ)/∂Ω = Q(Ω=0) ≈ 0 that makes
+multipliers blow up. The constraints on states are bounds on z where the transcription has
+state variables, and rows of g where it has not (the march).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .layout import Layout
+
+DURATION_BOUNDS_S = (2.0, 60.0)
+CONTROL_MIN_RAD_S = -100.0     # spline control points may be negative; the speeds at the points may not
+
+
+@dataclass(frozen=True)
+class Block:
+    """Rows of g with their bounds: numbers, arrays, or functions of the request."""
+
+    name: str
+    rows: int
+    lower: object
+    upper: object
+
+
+class Constraints:
+    """g as a list of named blocks."""
+
+    def __init__(self):
+        self.blocks: list[Block] = []
+        self.expressions = []
+
+    def add(self, name: str, rows: int, lower, upper, expression=None) -> int:
+        """Declares a block; returns its first row."""
+        start = self.size
+        self.blocks.append(Block(name, int(rows), lower, upper))
+        if expression is not None:
+            self.expressions.append(expression)
+        return start
+
+    @property
+    def size(self) -> int:
+        return sum(b.rows for b in self.blocks)
+
+    @property
+    def slices(self) -> dict:
+        out, start = {}, 0
+        for b in self.blocks:
+            out[b.name] = slice(start, start + b.rows)
+            start += b.rows
+        return out
+
+    def bounds(self, request):
+        """(lbg, ubg) for ``request``."""
+        def value(bound):
+            return bound(request) if callable(bound) else bound
+        lbg, ubg = np.empty(self.size), np.empty(self.size)
+        for b, s in zip(self.blocks, self.slices.values()):
+            lbg[s], ubg[s] = value(b.lower), value(b.upper)
+        return lbg, ubg
+
+
+# bounds of the path and end constraints on states, shared by every transcription
+def pitch_bounds_rad(aircraft):
+    return -aircraft.limits.pitch_max_rad, aircraft.limits.pitch_max_rad
+
+
+def altitude_band_m(aircraft, request):
+    band = aircraft.mission.altitude_band_m
+    return request.altitude_m - band, request.altitude_m + band
+
+
+def final_speed_bounds_m_s(request):
+    return request.final_speed_m_s, np.inf
+
+
+def variable_bounds(layout: Layout, aircraft, request):
+    """(lbz, ubz), scaled like z: controls and rotor speeds, T within DURATION_BOUNDS_S, and
+    the state bounds where z has states."""
+    lim = aircraft.limits
+    lo, hi = np.full(layout.size, -np.inf), np.full(layout.size, np.inf)
+    s = layout.slices
+    lo[s["controls"]], hi[s["controls"]] = CONTROL_MIN_RAD_S, lim.rotor_speed_max_rad_s
+    lo[s["duration"]], hi[s["duration"]] = DURATION_BOUNDS_S
+    lo[s["rotor_speeds"]], hi[s["rotor_speeds"]] = 0.0, lim.rotor_speed_max_rad_s
+    last = layout.points - 1
+    hi[layout.index("rotor_speeds", np.arange(2), last)] = 0.0                   # Ω_lift,f = 0
+    if layout.state_points:
+        k, final = np.arange(layout.state_points), layout.state_points - 1
+        theta, h = layout.index("states", 2, k), layout.index("states", 5, k)
+        lo[theta], hi[theta] = pitch_bounds_rad(aircraft)
+        lo[h], hi[h] = altitude_band_m(aircraft, request)
+        first = layout.index("states", np.arange(6), 0)
+        lo[first] = hi[first] = aircraft.initial_state(request.altitude_m)          # hover trim
+        lo[layout.index("states", 5, final)] = hi[layout.index("states", 5, final)] = request.altitude_m   # h_f = h_0
+        lo[layout.index("states", 3, final)] = hi[layout.index("states", 3, final)] = 0.0                  # q_f = 0
+    scales = layout.scales
+    return lo / scales, hi / scales
