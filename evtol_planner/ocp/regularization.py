@@ -27,7 +27,7 @@ ENERGY_SCALE_J = 1e7           # the NLP's objective is (E + R) / ENERGY_SCALE_J
 
 @dataclass(frozen=True)
 class Regularization:
-    curvature_weight_j_per_rad2_s2: float = 1e-2    # w_Ω, J/(rad/s)²
+    curvature_weight_j_per_rad2_s2: float = 1e-3    # w_Ω, J/(rad/s)²
     duration_weight_j_per_s2: float = 0.0           # w_T, J/s²
 
     def __post_init__(self):
