@@ -1,5 +1,7 @@
 """20 plan requests in a row through the action (issue 7, load): all succeed, the planner
-process's memory stays within a stated bound, and warm starts make later solves faster."""
+process's memory stays within a stated bound, and a request repeated from the same warm start
+takes exactly the same IPOPT iterations (no state leaks from one solve into the next; iteration
+counts, not wall times, which are the machine's: benchmarks/plan.py measures those)."""
 import os
 import subprocess
 import sys
@@ -18,7 +20,7 @@ def _rss_mb(pid):
     raise RuntimeError("no VmRSS")
 
 
-def test_twenty_requests_succeed_memory_bounded_and_warm_starts_pay(tmp_path):
+def test_twenty_requests_succeed_memory_bounded_and_repeat_exactly(tmp_path):
     import rclpy
     from action_msgs.msg import GoalStatus
     from rclpy.action import ActionClient
@@ -48,17 +50,18 @@ def test_twenty_requests_succeed_memory_bounded_and_warm_starts_pay(tmp_path):
             assert res.status == GoalStatus.STATUS_SUCCEEDED and res.result.success, res.result.message
             times.append(time.monotonic() - t0)
             rss.append(_rss_mb(proc.pid))
-            iterations.append(res.result.message)
+            iterations.append(res.result.plan.iterations)
         growth = max(rss[1:]) - rss[0]
         print("solve wall times (s):", [round(t, 2) for t in times])
         print("planner RSS (MB):", [round(r) for r in rss], f"growth after the first {growth:.1f} MB")
-        print("results:", iterations[0], "…", iterations[-1])
+        print("IPOPT iterations:", iterations)
         # measured 59 MB in two runs (the warm-start caches of the 5 targets); over the last ten
         # requests +3 MB and +20 MB (allocator noise on top of the caches)
         print(f"growth over the last ten requests: {rss[-1] - rss[9]:.1f} MB")
         assert growth < RSS_GROWTH_BOUND_MB
-        later = sorted(times[10:])[5]                  # median of the last ten
-        assert later < 0.7 * times[0], (times[0], later)
+        # from request 6 on, request k solves the target of k − 5 warm-started from the optimum
+        # of the same target as k − 6 did: the same solve
+        assert iterations[6:] == iterations[1:15], iterations
         assert proc.poll() is None
     finally:
         node.destroy_node()

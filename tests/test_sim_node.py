@@ -156,8 +156,8 @@ def test_burst_of_setpoints_all_taken_and_recorded(peer):
         assert int(timing[-1]["setpoints_rejected"]) == 0
         # a tick that ran > 50 ms re-anchors (an "overrun"). With this process's publisher busy
         # on one of the two cores and the recorder on the other, the OS now and then holds the
-        # sim off for that long: 1 (session 5) to 36 in 32 s (session 6, old and new code
-        # alike: the count follows the machine's load). An executor blocked by the sim's own
+        # sim off for that long: from 1 to 36 in 32 s in runs of the same code (the count
+        # follows the machine's load). An executor blocked by the sim's own
         # work would overrun on every tick, ~20 per second: the bound separates the two.
         assert int(timing[-1]["overruns"]) <= 2 * wall
         assert float(timing[-1]["step_cost_s"]) < float(timing[-1]["step_budget_s"])
