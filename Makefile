@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := $(CURDIR)/.venv
 PY := $(VENV)/bin/python
 STAMPS := .stamps
-# loopback only, own domain (see docs/ros.md); override ROS_DOMAIN_ID to run several at once
+# loopback only, own domain (docs/ros.md); override ROS_DOMAIN_ID to run several at once
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 
@@ -19,7 +19,7 @@ $(STAMPS)/venv:
 	@touch $@
 
 $(STAMPS)/deps: $(STAMPS)/venv pyproject.toml
-	$(PY) -m pip install -q -e ".[test,build]"
+	$(PY) -m pip install -q -e ".[test,build,peer]"
 	-$(VENV)/bin/rerun analytics disable >/dev/null 2>&1
 	@touch $@
 
