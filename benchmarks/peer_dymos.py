@@ -300,9 +300,12 @@ def table(rows, ours) -> str:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--segments", type=int, default=40, help="Radau segments (order 3); Gauss–Lobatto gets 1.5× "
-                    "as many so that both have about the project's 121 points")
-    ap.add_argument("--maxiter", type=int, default=500)
+    ap.add_argument("--segments", type=int, default=20, help="Radau segments (order 3); Gauss–Lobatto gets 1.5× "
+                    "as many, for about the same number of nodes")
+    ap.add_argument("--maxiter", type=int, default=500, help="SLSQP iterations")
+    ap.add_argument("--full-grid-iterations", type=int, default=40,
+                    help="SLSQP iterations of the extra row on the project's grid size (Radau, 40 segments: "
+                         "120 nodes); 0 skips it")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "peer_dymos.txt"))
     args = ap.parse_args()
     from evtol_planner.config import load_aircraft
@@ -314,14 +317,19 @@ def main():
     ours = solve_project(ac, work)
     print(f"ours: {ours['solve_s']:.2f} s, E {ours['energy_j'] / 1e6:.4f} MJ", flush=True)
     rows = [ours]
-    for tx, segments in (("radau", args.segments), ("gauss-lobatto", int(round(1.5 * args.segments)))):
-        row = solve_dymos(ac, tx, segments, maxiter=args.maxiter, workdir=work / tx)
+    runs = [("radau", args.segments, args.maxiter), ("gauss-lobatto", int(round(1.5 * args.segments)), args.maxiter)]
+    if args.full_grid_iterations:
+        runs.append(("radau", 40, args.full_grid_iterations))
+    for tx, segments, maxiter in runs:
+        row = solve_dymos(ac, tx, segments, maxiter=maxiter, workdir=work / f"{tx}_{segments}")
+        row["solver"] += f", ≤ {maxiter} iterations"
         print(f"{row['solver']}: {row['solve_s']:.1f} s, {row['iterations']} it, E {row['energy_j'] / 1e6:.4f} MJ, "
               f"re-sim {row['resim_energy_j'] / 1e6:.4f} MJ, {row['message']}", flush=True)
         rows.append(row)
-    header = (f"# .venv/bin/python benchmarks/peer_dymos.py --segments {args.segments}, "
-              f"{datetime.date.today().isoformat()}, {platform.node()}: {os.cpu_count()} cores, "
-              f"Python {platform.python_version()}, dymos {dymos.__version__}, openmdao {openmdao.__version__}\n"
+    header = (f"# .venv/bin/python benchmarks/peer_dymos.py --segments {args.segments} --maxiter {args.maxiter} "
+              f"--full-grid-iterations {args.full_grid_iterations}, {datetime.date.today().isoformat()}, "
+              f"{platform.node()}: {os.cpu_count()} cores, Python {platform.python_version()}, "
+              f"dymos {dymos.__version__}, openmdao {openmdao.__version__}, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}\n"
               "# default aircraft, nominal transition (45 m/s, 100 m); formulation differences in the module docstring\n")
     text = header + table(rows, ours) + "\n"
     print(text)

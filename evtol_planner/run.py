@@ -275,8 +275,12 @@ def _summary(plan, flown, fly_s):
                                     + np.array(plan.w_m_s) * np.sin(plan.theta_rad)))
     flown_speed = final.u_m_s * np.cos(final.theta_rad) + final.w_m_s * np.sin(final.theta_rad)
     h = np.array([s.h_m for s in flown])
+    # flown minus planned at the same plan time (the sim's clock runs from the plan's start)
+    deviation = h - np.interp([s.time_s for s in flown], t_plan, np.array(plan.h_m))
+    worst = deviation[np.argmax(np.abs(deviation))]
     planned_energy = float(np.interp(final.time_s, t_plan, np.linspace(0, plan.energy_j, len(t_plan))))
     print(f"[run] flown {final.time_s:.2f} s of {plan.duration_s:.2f} s (open loop, {len(flown)} states)")
     print(f"[run]   horizontal speed: planned {planned_speed:.2f} m/s, flown {flown_speed:.2f} m/s")
-    print(f"[run]   altitude: start {h[0]:.2f} m, worst deviation {np.max(np.abs(h - h[0])):.2f} m, end {h[-1]:.2f} m")
+    print(f"[run]   altitude: worst deviation from the plan {abs(worst):.2f} m (flown − planned {worst:+.2f} m), "
+          f"start {h[0]:.2f} m, end {h[-1]:.2f} m")
     print(f"[run]   energy flown {final.energy_j / 1e6:.3f} MJ (whole plan {plan.energy_j / 1e6:.3f} MJ)")

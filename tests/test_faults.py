@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import stop
+
 BIN = Path(sys.executable).parent
 
 
@@ -46,8 +48,7 @@ def planner(tmp_path_factory):
     yield node, service, action, setpoints, proc
     node.destroy_node()
     rclpy.try_shutdown()
-    proc.terminate()
-    proc.wait(20)
+    stop(proc)
     log.close()
 
 

@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+from conftest import stop
+
 BIN = Path(sys.executable).parent
 CONFIG = Path(__file__).parents[1] / "evtol_planner" / "configs" / "lift_plus_cruise_paper_code.yaml"
 RSS_GROWTH_BOUND_MB = 100.0     # over 20 requests, after the first (which builds the problem)
@@ -66,6 +68,5 @@ def test_twenty_requests_succeed_memory_bounded_and_repeat_exactly(tmp_path):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        proc.terminate()
-        proc.wait(20)
+        stop(proc)
         log.close()

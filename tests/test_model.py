@@ -10,9 +10,28 @@ from evtol_planner.model.aircraft import evaluate_model
 from evtol_planner.model.atmosphere import density_kg_m3
 
 
-def test_isa_density_at_sea_level_and_1000m():
-    assert float(density_kg_m3(0.0)) == pytest.approx(1.225, rel=1e-4)
-    assert float(density_kg_m3(1000.0)) == pytest.approx(1.1117, rel=1e-3)
+# U.S. Standard Atmosphere 1976, density at geometric altitude (NOAA/NASA/USAF 1976, Table I;
+# 5 significant figures): the paper's 100 m and the range the requests allow
+ISA_TABLE_KG_M3 = {0.0: 1.2250, 100.0: 1.2133, 500.0: 1.1673, 1000.0: 1.1117, 2000.0: 1.0066,
+                   3000.0: 0.90925, 5000.0: 0.73643}
+
+
+@pytest.mark.parametrize("altitude_m, density", sorted(ISA_TABLE_KG_M3.items()))
+def test_isa_density_against_the_standard_table(altitude_m, density):
+    assert float(density_kg_m3(altitude_m)) == pytest.approx(density, rel=6e-5)
+
+
+def test_wing_lift_and_drag_by_hand(default_aircraft):
+    """u = 40, w = 2 m/s at ρ = 1.225 (default wing: S 39 m², AR 11.2, e 0.8, C_D0 0.0151,
+    C_Lα 2π, i_w 0.1): α = atan(0.05) = 0.049958, C_L = 2π·0.149958 = 0.94222,
+    C_D = 0.0151 + 0.94222²/(π·11.2·0.8) = 0.046639, q = ½·1.225·1604 = 982.45 Pa,
+    L = q S C_L = 36101.5 N, D = q S C_D = 1787.0 N; body forces (eqs 12–13)
+    F_x = −D cos α + L sin α = 18.07 N, F_z = −D sin α − L cos α = −36145.7 N."""
+    from evtol_planner.model.wing import wing_forces_body_n
+    fx, fz, lift, drag, alpha = (float(v) for v in wing_forces_body_n(default_aircraft.wing, 40.0, 2.0, 1.225))
+    assert alpha == pytest.approx(0.049958, abs=1e-6)
+    assert lift == pytest.approx(36101.5, rel=1e-5) and drag == pytest.approx(1787.0, rel=1e-4)
+    assert fx == pytest.approx(18.07, abs=0.01) and fz == pytest.approx(-36145.7, rel=1e-5)
 
 
 def test_gliding_derivative_by_hand(paper_aircraft):
@@ -40,42 +59,61 @@ def test_gliding_derivative_by_hand(paper_aircraft):
 _NODES = {}
 
 
-def _numeric_vs_casadi(ac, state, speeds):
+def _casadi_inflow_solver(ac):
+    """An independent solve of eq 14 on the CasADi side: CasADi's own Newton rootfinder on the
+    CasADi node's residual R(Φ) (normalized, station-wise), all other inputs fixed."""
+    import casadi as ca
     from evtol_planner.model.symbolic import bem_node_function
-    node = _NODES.setdefault(ac.name, bem_node_function(ac))
-    out = evaluate_model(ac, state, speeds)
-    phi = np.concatenate([out.phi_rad[0][0], out.phi_rad[0][1], out.phi_rad[1]])
-    p = [ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m]
-    res = node(state=state, omega=speeds, phi=phi, p=p)
-    return out, {k: np.asarray(v).ravel() for k, v in res.items()}
+    if ac.name not in _NODES:
+        node = bem_node_function(ac)
+        n_phi = node.size1_in("phi")
+        phi, x, om, p = ca.SX.sym("phi", n_phi), ca.SX.sym("x", 6), ca.SX.sym("om", 3), ca.SX.sym("p", 3)
+        residual = ca.Function("r", [phi, ca.vertcat(x, om, p)], [node(state=x, omega=om, phi=phi, p=p)["residual"]])
+        solver = ca.rootfinder("inflow", "newton", residual, {"abstol": 1e-13, "max_iter": 50, "error_on_fail": False})
+        _NODES[ac.name] = (node, solver)
+    return _NODES[ac.name]
 
 
 @settings(max_examples=30, deadline=None)
 @example(u=0.1, w=5.0, theta=0.0, q=0.0, h=0.0, lift=0.0, cruise=0.0)     # stopped rotors in descent
 @given(u=st.floats(0.1, 60), w=st.floats(-5, 5), theta=st.floats(-0.2, 0.2), q=st.floats(-0.5, 0.5),
        h=st.floats(0, 3000), lift=st.floats(0, 150), cruise=st.floats(0, 250))
-def test_backends_agree(paper_aircraft, default_aircraft, u, w, theta, q, h, lift, cruise):
-    """The numeric model and the CasADi node (at the numeric model's inflow angles) agree to
-    1e-9. Except where a station has no momentum solution (a stopped rotor in descent, w > 0):
-    the numeric model then uses blade-element loads without induction, which the CasADi form
-    cannot represent (its BEM residual is not zero there, and the simulator's kernel hands such
-    states to the numeric model)."""
+def test_casadi_rootfinder_finds_the_numeric_inflow_angles_and_the_same_derivatives(
+        paper_aircraft, default_aircraft, u, w, theta, q, h, lift, cruise):
+    """CasADi's Newton rootfinder on the CasADi form of eq 14, started 0.005 rad below the numeric
+    model's bracketed inflow angles, converges to roots of it, none below the numeric ones (the
+    numeric root is the smallest: the canonical one); where the two solves agree (all but
+    stalled stations with several roots) to 1e-8 rad, the CasADi node at its own angles gives
+    the numeric ẋ and rotor powers to 1e-8. Except where a station has no momentum
+    solution (a stopped rotor in descent, w > 0): the numeric model then uses blade-element loads
+    without induction, which the CasADi form cannot represent (its residual is not zero at any
+    angle there, and the simulator's kernel hands such states to the numeric model)."""
     from evtol_planner.model.bem import momentum_solution_exists, station_geometry
     for ac in (paper_aircraft, default_aircraft):
+        node, solver = _casadi_inflow_solver(ac)
         state = np.array([u, w, theta, q, 0.0, h])
         speeds = np.array([lift, 0.9 * lift, cruise])
-        out, node = _numeric_vs_casadi(ac, state, speeds)
-        xdot, power, residual = node["xdot"], node["power"], node["residual"]
+        p = [ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m]
+        out = evaluate_model(ac, state, speeds)
         assert np.all(np.isfinite(out.derivative))
+        phi_numeric = np.concatenate([out.phi_rad[0][0], out.phi_rad[0][1], out.phi_rad[1]])
         exists = np.concatenate([momentum_solution_exists(speeds[0], -w, ac.lift_rotor, station_geometry(ac.lift_rotor)),
                                  momentum_solution_exists(speeds[1], -w, ac.lift_rotor, station_geometry(ac.lift_rotor)),
                                  momentum_solution_exists(speeds[2], u, ac.cruise_rotor, station_geometry(ac.cruise_rotor))])
         if not exists.all():
+            residual = np.asarray(node(state=state, omega=speeds, phi=phi_numeric, p=p)["residual"]).ravel()
             assert w > 0 and np.all(np.abs(residual[~exists]) > 1e-6) and np.all(np.abs(residual[exists]) < 1e-8)
             continue
+        phi = np.asarray(solver(phi_numeric - 0.005, np.concatenate([state, speeds, p]))).ravel()
+        res = {k: np.asarray(v).ravel() for k, v in node(state=state, omega=speeds, phi=phi, p=p).items()}
+        assert np.abs(res["residual"]).max() < 1e-9                 # Newton found roots
+        assert np.all(phi > phi_numeric - 1e-8)                       # none below the canonical one
+        if np.abs(phi - phi_numeric).max() > 1e-8:
+            assert (np.abs(phi - phi_numeric) > 1e-8).sum() <= 3       # a few stalled stations
+            continue
         scale = np.abs(out.derivative) + 1e-6
-        assert np.all(np.abs(xdot - out.derivative) <= 1e-9 * scale + 1e-12)
-        assert np.all(np.abs(power - out.rotor_power_w) <= 1e-9 * np.abs(out.rotor_power_w) + 1e-9)
+        assert np.all(np.abs(res["xdot"] - out.derivative) <= 1e-8 * scale + 1e-10)
+        assert np.all(np.abs(res["power"] - out.rotor_power_w) <= 1e-8 * np.abs(out.rotor_power_w) + 1e-8)
 
 
 def test_table_polar_backends_agree(default_aircraft):

@@ -4,7 +4,6 @@ import os
 import numpy as np
 import pytest
 
-from evtol_planner.model.dynamics import transition_efficiency
 from evtol_planner.ocp.cache import ProblemCache
 from evtol_planner.request import PlanRequest, RequestError, resolve_request
 from evtol_planner.ocp.resimulate import compare, resimulate, schedule_from_plan
@@ -38,12 +37,15 @@ def test_ipopt_converged_and_constraints_hold(solved):
     assert np.all(sol.rotor_speed_rad_s >= -1e-6)   # bound, within IPOPT bound tolerance
 
 
-def test_efficiency_recomputed_from_states(solved):
+def test_efficiency_by_hand_from_the_states(solved):
+    """Eq 25 written out: the earth-frame speed from (u, w, θ) (eqs 5–6), ΔKE + ΔPE over E."""
     ac, sol, plan = solved
-    eta = transition_efficiency(ac.mass_kg, ac.gravity_m_s2, sol.states[0], sol.states[-1], sol.energy_j)
-    v = plan["final_speed_m_s"]
-    assert plan["efficiency"] == pytest.approx(eta, rel=1e-12)
-    assert plan["efficiency"] == pytest.approx(0.5 * ac.mass_kg * (v**2 - 0.1**2) / sol.energy_j, rel=1e-3)
+    u, w, th = (np.array(plan["states"][k]) for k in ("u_m_s", "w_m_s", "theta_rad"))
+    h = np.array(plan["states"]["h_m"])
+    speed_sq = (u * np.cos(th) + w * np.sin(th)) ** 2 + (u * np.sin(th) - w * np.cos(th)) ** 2
+    m, g = ac.mass_kg, ac.gravity_m_s2
+    eta = (0.5 * m * (speed_sq[-1] - speed_sq[0]) + m * g * (h[-1] - h[0])) / plan["energy_j"]
+    assert plan["efficiency"] == pytest.approx(eta, rel=1e-9)
 
 
 def test_resimulation_reproduces_the_plan(solved):
@@ -129,3 +131,29 @@ def test_paper_march_with_the_map_is_one_problem_per_diameter_and_reports_its_er
     with pytest.raises(RequestError) as exc:
         march.solve(other)
     assert "cruise_rotor_diameter_m" in str(exc.value)
+
+
+# The shipped nominal plans, pinned (benchmarks/reproduction.py, docs/reproduction.md): a 1 %
+# change of any model term moves E by more than these tolerances (tests/mutants.py shows it)
+NOMINAL = {"default": (14.3707e6, 17.43, 40), "paper_code": (17.2270e6, 20.27, 42)}
+
+
+@pytest.mark.parametrize("config", ["default", "paper_code"])
+def test_nominal_plans_are_pinned_and_the_default_one_flies_as_planned(config, default_aircraft, paper_aircraft):
+    """The 60-interval plans users get: E within 2e-4, T within 0.02 s, IPOPT iterations within
+    ±3 of the pinned values; the default plan re-simulates through the full BEM within 0.05 % in
+    energy and final speed and 0.05 m in final altitude (measured +0.003 %, +0.009 %, −0.00 m)."""
+    ac = default_aircraft if config == "default" else paper_aircraft
+    energy, duration, iterations = NOMINAL[config]
+    sol = ProblemCache(ac).solve(PlanRequest())
+    assert sol.success, sol.attempts
+    print(config, sol.energy_j, sol.duration_s, sol.iterations)
+    assert sol.energy_j == pytest.approx(energy, rel=2e-4)
+    assert sol.duration_s == pytest.approx(duration, abs=0.02)
+    assert abs(sol.iterations - iterations) <= 3
+    if config == "default":
+        plan = plan_from_solution(sol, ac)
+        cmp = compare(plan, resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0]), ac)
+        print({k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")})
+        assert abs(cmp["energy_rel_diff"]) < 5e-4 and abs(cmp["final_speed_rel_diff"]) < 5e-4
+        assert abs(cmp["final_altitude_diff_m"]) < 0.05

@@ -42,10 +42,12 @@ def _start_recorder(folder):
     return proc
 
 
-def _publish_states(node, count, rate_hz):
+def _publish_states(node, count, rate_hz, during=None):
     """Publishes AircraftState with time_s = index at rate_hz (reliable, depth 1000) once the
-    recorder has subscribed. The publisher stays alive (on the node) so that reliable delivery
-    of the last messages completes."""
+    recorder has subscribed, and waits until the recorder has acknowledged every message.
+    ``during(i)`` runs before message i is published; a true return stops the stream there (then
+    nothing is awaited). The publisher stays alive (on the node) so that reliable delivery of the
+    last messages completes."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from evtol_msgs.msg import AircraftState
@@ -54,16 +56,17 @@ def _publish_states(node, count, rate_hz):
     while pub.get_subscription_count() < 1 and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.1)
     assert pub.get_subscription_count() >= 1, "recorder did not subscribe"
-    time.sleep(0.5)
-    stamps, t0 = [], time.monotonic()
+    t0 = time.monotonic()
     for i in range(count):
         target = t0 + i / rate_hz
         while time.monotonic() < target:
             time.sleep(max(0.0, target - time.monotonic()) * 0.9)
-        msg = AircraftState(time_s=float(i), h_m=100.0 + i)
-        pub.publish(msg)
-        stamps.append(time.monotonic())
-    return pub
+        if during is not None and during(i):
+            return pub, i
+        pub.publish(AircraftState(time_s=float(i), h_m=100.0 + i))
+    from rclpy.duration import Duration
+    assert pub.wait_for_all_acked(Duration(seconds=20)), "the recorder did not acknowledge every message"
+    return pub, count
 
 
 def test_nothing_lost_at_200_hz_and_clean_stop(node, tmp_path):
@@ -71,7 +74,6 @@ def test_nothing_lost_at_200_hz_and_clean_stop(node, tmp_path):
     proc = _start_recorder(folder)
     sent = 1000
     _publish_states(node, sent, 200.0)
-    time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0, out
@@ -117,13 +119,47 @@ def test_sigkill_mid_run_is_recoverable(node, tmp_path):
     assert (folder / "metadata.yaml").exists() and list(folder.glob("*.interrupted"))
 
 
+def _rosbags_states(folder):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        return [reader.deserialize(raw, conn.msgtype).time_s for conn, _, raw in reader.messages()
+                if conn.topic == "/sim/state"]
+
+
+def test_sigkill_while_publishing_loses_at_most_the_last_flush_period(node, tmp_path):
+    """Killed 2 s into a 200 Hz stream: while it runs the file is NAME_0.mcap.part with no
+    metadata.yaml; recovered, the messages are an in-order prefix of what was sent (read by
+    rosbags, an independent reader), missing at most the README's 0.5 s × 200 Hz plus what was
+    still in flight on loopback (10 messages, 50 ms)."""
+    folder = tmp_path / "live"
+    proc = _start_recorder(folder)
+    seen = {}
+
+    def kill_at_400(i):
+        if i == 400:
+            seen["part"] = sorted(p.name for p in folder.iterdir())
+            proc.send_signal(signal.SIGKILL)
+            return True
+        return False
+
+    _, sent = _publish_states(node, 1000, 200.0, during=kill_at_400)
+    proc.communicate(timeout=30)
+    assert sent == 400
+    assert any(name.endswith(".mcap.part") for name in seen["part"]) and "metadata.yaml" not in seen["part"]
+    recover(folder)
+    states = _rosbags_states(folder)
+    print(f"sent {sent}, recovered {len(states)}")
+    assert states == [float(i) for i in range(len(states))]
+    assert sent - len(states) <= 0.5 * 200 + 10
+
+
 def test_replay_reproduces_sequence_and_timing(node, tmp_path):
     import rclpy
     from evtol_msgs.msg import AircraftState
     folder = tmp_path / "source"
     proc = _start_recorder(folder)
     _publish_states(node, 200, 100.0)       # 2 s of messages, 10 ms apart
-    time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     proc.communicate(timeout=30)
     assert {t.topic: t.count for t in recording_info(folder).topics}["/sim/state"] == 200
@@ -151,7 +187,7 @@ def test_bad_recordings_give_clear_errors(tmp_path, kind):
     if kind == "not_mcap":
         path.write_text("hello, not an mcap\n")
     elif kind == "truncated":
-        path.write_bytes(b"\x89MCAP0\r\n" + os.urandom(200))
+        path.write_bytes(b"\x89MCAP0\r\n" + np.random.default_rng(7).bytes(200))
     cli = subprocess.run([str(BIN / "evtol-planner"), "info", str(path)], capture_output=True, text=True)
     assert cli.returncode == 2
     assert "error" in cli.stderr and str(path) in cli.stderr and "Traceback" not in cli.stderr

@@ -2,7 +2,6 @@
 killed sim or planner is restarted, the rest keeps running, and the run reports what happened
 (exit code 6, a fault line per event, the summary up to the first fault in flight)."""
 import os
-import random
 import re
 import signal
 import subprocess
@@ -11,6 +10,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+from conftest import stop
 
 BIN = Path(sys.executable).parent
 
@@ -50,8 +51,7 @@ def _run_until(proc, pattern, lines, timeout):
 def test_run_survives_a_killed_node_and_reports_it(victim, when):
     """The paper-code aircraft at 20 intervals solves in seconds (the default aircraft's
     stalling polar takes ~80 s at 20 intervals); the fault handling does not depend on it."""
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(random.randint(30, 99)),
-               PYTHONUNBUFFERED="1")
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     config = Path(__file__).parents[1] / "evtol_planner" / "configs" / "lift_plus_cruise_paper_code.yaml"
     proc = subprocess.Popen([str(BIN / "evtol-planner"), "run", "--config", str(config), "--intervals", "20",
                              "--fly-seconds", "5"],
@@ -67,9 +67,7 @@ def test_run_survives_a_killed_node_and_reports_it(victim, when):
         rest, _ = proc.communicate(timeout=240)
         lines.append(rest)
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            proc.wait(30)
+        stop(proc, signal.SIGINT, timeout=30)
     text = "".join(lines)
     print(text)
     name = "sim" if victim == "evtol-sim-node" else "planner"

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import stop
+
 HERE = Path(__file__).parent
 
 
@@ -29,8 +31,7 @@ def ros():
     yield node
     node.destroy_node()
     rclpy.shutdown()
-    peer.terminate()
-    peer.wait(10)
+    stop(peer, timeout=10)
 
 
 def _spin_until(node, cond, timeout):
@@ -84,25 +85,20 @@ def test_end_to_end_run_records_everything(tmp_path):
     print(proc.stdout[-3000:], proc.stderr[-3000:])
     assert proc.returncode == 0
     assert "horizontal speed: planned" in proc.stdout
-    import re
-    deviation = float(re.search(r"worst deviation ([0-9.]+) m", proc.stdout).group(1))
-    planned, flown = (float(v) for v in re.search(r"planned ([0-9.]+) m/s, flown ([0-9.]+) m/s", proc.stdout).groups())
-    print("altitude deviation", deviation, "m; speed planned", planned, "flown", flown)
-    # open loop over the first 3 s (measured 0.23 m and +1.8 %; 20-interval plan)
-    assert deviation < 0.5
-    assert abs(flown / planned - 1) < 0.05
     bags = list(tmp_path.glob("*_e2e"))
     assert len(bags) == 1 and (bags[0] / "metadata.yaml").exists()
     assert not list(bags[0].glob("*.part"))
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
-    counts, speeds = {}, []
+    counts, states, plans = {}, [], []
     with AnyReader([bags[0]], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         for conn, _, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             if conn.topic == "/sim/state":
-                speeds.append(msg.u_m_s)
+                states.append(msg)
+            elif conn.topic == "/planner/plan":
+                plans.append(msg)
     for topic in ("/planner/plan", "/planner/rotor_setpoints", "/sim/state", "/sim/rotors", "/sim/odom",
                   "/planner/plan_transition/_action/feedback"):
         assert counts.get(topic, 0) > 0, topic
@@ -112,4 +108,23 @@ def test_end_to_end_run_records_everything(tmp_path):
                             capture_output=True, text=True)
     assert verify.returncode == 0, verify.stdout + verify.stderr
     assert counts["/sim/state"] >= 100            # 3 s at 50 Hz
+    speeds = [s.u_m_s for s in states]
     assert speeds[-1] > speeds[0] + 5.0           # the cruise rotor accelerates the aircraft
+    # accuracy from the recording itself: flown minus planned at the same plan time, the plan
+    # as recorded on /planner/plan (open loop over 3 s, 20-interval plan; measured 0.006 m and
+    # −0.05 %)
+    import numpy as np
+    plan = plans[-1]
+    t = np.array([s.time_s for s in states])
+    flown = t <= 3.0 + 1e-6
+    h_dev = np.array([s.h_m for s in states])[flown] - np.interp(t[flown], plan.time_s, plan.h_m)
+
+    def horizontal(u, w, th):
+        return np.asarray(u) * np.cos(th) + np.asarray(w) * np.sin(th)
+    last = states[int(np.flatnonzero(flown)[-1])]
+    planned_speed = np.interp(last.time_s, plan.time_s, horizontal(plan.u_m_s, plan.w_m_s, plan.theta_rad))
+    speed_error = horizontal(last.u_m_s, last.w_m_s, last.theta_rad) / planned_speed - 1
+    print(f"flown − planned altitude: max |·| {np.abs(h_dev).max():.3f} m; final speed {100 * speed_error:+.2f} %")
+    assert t[flown][-1] > 2.9
+    assert np.abs(h_dev).max() < 0.1
+    assert abs(speed_error) < 0.005

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import stop
+
 BIN = Path(sys.executable).parent
 
 
@@ -47,8 +49,7 @@ def peer(tmp_path):
     yield node, pub, got, sim, tmp_path
     node.destroy_node()
     rclpy.try_shutdown()
-    sim.send_signal(signal.SIGINT)
-    sim.wait(20)
+    stop(sim, signal.SIGINT)
     log.close()
     assert sim.returncode == 0, (tmp_path / "sim.log").read_text()[-2000:]
 

@@ -1,4 +1,6 @@
-"""International Standard Atmosphere, troposphere (0–11 km)."""
+"""International Standard Atmosphere, troposphere (0–11 km geopotential). Altitudes are
+geometric (what the states and configs hold); the ISA laws are written in geopotential
+altitude H = r₀ h / (r₀ + h), as in the tables of the U.S. Standard Atmosphere 1976."""
 from __future__ import annotations
 
 from .backend import NUMPY
@@ -8,12 +10,18 @@ SEA_LEVEL_PRESSURE_PA = 101_325.0
 LAPSE_RATE_K_M = 0.0065
 GAS_CONSTANT_J_KG_K = 287.052_87
 STANDARD_GRAVITY_M_S2 = 9.806_65
+EARTH_RADIUS_M = 6_356_766.0        # the effective radius of the 1976 standard
 _EXPONENT = STANDARD_GRAVITY_M_S2 / (LAPSE_RATE_K_M * GAS_CONSTANT_J_KG_K)
 
 
+def geopotential_altitude_m(altitude_m):
+    """H = r₀ h / (r₀ + h) of the geometric altitude h."""
+    return EARTH_RADIUS_M * altitude_m / (EARTH_RADIUS_M + altitude_m)
+
+
 def temperature_k(altitude_m):
-    """T(h) = T0 − L·h (ISA troposphere)."""
-    return SEA_LEVEL_TEMPERATURE_K - LAPSE_RATE_K_M * altitude_m
+    """T = T0 − L·H (ISA troposphere, H geopotential)."""
+    return SEA_LEVEL_TEMPERATURE_K - LAPSE_RATE_K_M * geopotential_altitude_m(altitude_m)
 
 
 def pressure_pa(altitude_m, ops=NUMPY):
