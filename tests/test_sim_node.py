@@ -91,13 +91,19 @@ def test_bad_setpoints_are_rejected_reported_and_never_flown(peer):
 
 
 def test_setpoint_stream_stop_is_reported_held_and_resumed(peer):
+    """The README's claim: with setpoint_timeout_s = 0.5 the WARN arrives 0.5–0.7 s after the
+    last setpoint (the sim checks at its diagnostics rate), the sim holds the last speeds and
+    says so when the stream resumes."""
     node, pub, got, sim, _ = peer
     for _ in range(50):                                 # 1 s of setpoints at 50 Hz
         pub.publish(_hover(101.0))
+        stopped = time.monotonic()                      # the last one's publish time
         _spin_for(node, 0.02)
-    stopped = time.monotonic()
-    timeout = lambda: [m for t, level, m, _ in _messages(got, stopped) if level == 1 and "setpoint timeout" in m]
+    timeout = lambda: [(t, m) for t, level, m, _ in _messages(got, stopped) if level == 1 and "setpoint timeout" in m]
     assert _spin_for(node, 3, lambda: bool(timeout())), _messages(got, stopped)
+    delay = timeout()[0][0] - stopped
+    print(f"timeout WARN {delay:.3f} s after the last setpoint")
+    assert 0.5 <= delay <= 0.7
     n = len(got["rotors"])
     assert _spin_for(node, 1.0, lambda: len(got["rotors"]) > n + 100)   # holds, keeps integrating
     assert all(r.lift_front_speed_rad_s == 101.0 for r in got["rotors"][-50:])

@@ -1,0 +1,113 @@
+"""Mutation check: injects plausible defects one at a time and shows that the suite fails on
+each (a mutant the suite does not kill is a missing test). Slow (each mutant runs the tests
+that guard it), so not part of `make test`:
+
+    .venv/bin/python tests/mutants.py [NAME ...]
+
+The checkout's tracked files are copied to a temporary folder once; each mutant edits one file
+of that copy (restored afterwards) and runs the named tests there, with the copy first on the
+Python path (console scripts too) and a compile cache of its own, so a mutant never touches the
+checkout or the user's cache. A mutant is killed when its tests fail.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# name: (file, text, replacement, what the defect is, tests that must fail)
+MUTANTS = {
+    "gas-constant-1pct": ("evtol_planner/model/atmosphere.py", "GAS_CONSTANT_J_KG_K = 287.052_87",
+                          "GAS_CONSTANT_J_KG_K = 289.923_4", "ISA gas constant 1 % high",
+                          ["tests/test_model.py::test_isa_density_against_the_standard_table"]),
+    "no-oswald": ("evtol_planner/model/wing.py", "ops.pi * wing.aspect_ratio * wing.oswald_efficiency)",
+                  "ops.pi * wing.aspect_ratio)", "induced drag without the Oswald factor",
+                  ["tests/test_model.py::test_wing_lift_and_drag_by_hand"]),
+    "no-tip-loss": ("evtol_planner/model/bem.py", "    if tip_loss:\n        f_tip", "    if False:\n        f_tip",
+                    "Prandtl tip loss disabled", ["tests/test_bem.py::test_ccblade_exact_thrust"]),
+    "gravity-1pct": ("evtol_planner/model/dynamics.py", "dw = q * u + g * cos_t", "dw = q * u + 0.99 * g * cos_t",
+                     "gravity in eq 2 1 % low", ["tests/test_model.py::test_gliding_derivative_by_hand",
+                                                 "tests/test_optimizer.py::test_nominal_plans_are_pinned_and_the_default_one_flies_as_planned"]),
+    "cruise-power-1pct": ("evtol_planner/model/dynamics.py", "return n * (rotors.power_front_w + rotors.power_rear_w) + rotors.power_cruise_w",
+                          "return n * (rotors.power_front_w + rotors.power_rear_w) + 0.99 * rotors.power_cruise_w",
+                          "cruise rotor power 1 % low in eq 24",
+                          ["tests/test_optimizer.py::test_nominal_plans_are_pinned_and_the_default_one_flies_as_planned"]),
+    "simpson-weight": ("evtol_planner/ocp/transcriptions.py", "[(0, -1 / 3), (1, -4 / 3), (2, -1 / 3)]",
+                       "[(0, -1 / 3), (1, -1.3), (2, -1 / 3)]", "a Hermite–Simpson defect coefficient off",
+                       ["tests/test_transcription.py::test_hermite_simpson_defects_vanish_on_cubics_and_trapezoid_on_lines"]),
+    "regularization-10x": ("evtol_planner/ocp/regularization.py", "curvature_weight_j_per_rad2_s2: float = 1e-3",
+                           "curvature_weight_j_per_rad2_s2: float = 1e-2", "regularization weight 10× larger",
+                           ["tests/test_regularization.py::test_nominal_energy_moves_below_0_01_percent_and_r_is_reported"]),
+    "recorder-drops": ("evtol_planner/telemetry/recorder.py", "            self._sequence += 1\n",
+                       "            self._sequence += 1\n            if self._sequence % 250 == 0:\n                return\n",
+                       "the recorder drops one message in 250",
+                       ["tests/test_recording.py::test_nothing_lost_at_200_hz_and_clean_stop"]),
+    "timeout-late": ("sim_node/node.py", "and now - self.last_setpoint_wall > self.timeout_s):",
+                     "and now - self.last_setpoint_wall > 2 * self.timeout_s):", "setpoint timeout reported late",
+                     ["tests/test_sim_node.py::test_setpoint_stream_stop_is_reported_held_and_resumed"]),
+    "no-power-envelope": ("evtol_planner/model/symbolic.py",
+                          "upper_powers.append(torque_from_coefficient_nm(c_torque_upper, rho, s2, radius[i]) * omega[i])",
+                          "upper_powers.append(torque * omega[i])", "power limits on the fitted map, not its upper curve",
+                          ["tests/test_optimizer.py::test_resimulation_reproduces_the_plan",
+                           "tests/test_optimizer.py::test_nominal_plans_are_pinned_and_the_default_one_flies_as_planned"]),
+}
+
+
+def copy_of_checkout(target: Path) -> Path:
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    for rel in files:
+        if (ROOT / rel).is_file():
+            (target / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, target / rel)
+    return target
+
+
+def run(name: str, tree: Path) -> tuple[bool, float]:
+    path_rel, text, replacement, _, tests = MUTANTS[name]
+    path = tree / path_rel
+    original = path.read_text()
+    if original.count(text) != 1:
+        raise SystemExit(f"mutant {name}: the text to replace is not found exactly once in {path_rel}")
+    t0 = time.perf_counter()
+    try:
+        path.write_text(original.replace(text, replacement))
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, EVTOL_CACHE_DIR=cache, PYTHONPATH=str(tree))
+            result = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+                                    cwd=tree, env=env, capture_output=True, text=True)
+    finally:
+        path.write_text(original)
+    return result.returncode != 0, time.perf_counter() - t0
+
+
+def main(names):
+    names = names or list(MUTANTS)
+    killed = 0
+    with tempfile.TemporaryDirectory(prefix="mutants_") as tmp:
+        tree = copy_of_checkout(Path(tmp))
+        # the unmutated copy passes the same tests (else a "kill" would mean nothing)
+        baseline = [t for n in names for t in MUTANTS[n][4]]
+        env = dict(os.environ, PYTHONPATH=str(tree))
+        ok = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *dict.fromkeys(baseline)],
+                            cwd=tree, env=env, capture_output=True, text=True)
+        if ok.returncode != 0:
+            raise SystemExit("the unmutated copy fails its tests:\n" + ok.stdout[-3000:])
+        for name in names:
+            killed += _report(name, *run(name, tree))
+    print(f"mutation score: {killed}/{len(names)} killed")
+    return 0 if killed == len(names) else 1
+
+
+def _report(name, dead, wall):
+    print(f"{'killed  ' if dead else 'SURVIVED'} {name:20s} {MUTANTS[name][3]} ({wall:.0f} s)", flush=True)
+    return dead
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
