@@ -97,7 +97,16 @@ def cmd_rotor(args):
     from .config import load_rotor
     from .model.atmosphere import density_kg_m3
     from .model.bem import rotor_loads
+    from .request import RequestError
 
+    if args.density_kg_m3 is not None and not (math.isfinite(args.density_kg_m3) and args.density_kg_m3 > 0):
+        raise RequestError("--density-kg-m3", args.density_kg_m3, "(0, inf) (default: ISA sea level)")
+    for rpm in args.rpm:
+        if not (math.isfinite(rpm) and 0 <= rpm <= 1e5):
+            raise RequestError("--rpm", rpm, "[0, 100000]")
+    for v in args.axial_speed_m_s:
+        if not (math.isfinite(v) and abs(v) <= 1000):
+            raise RequestError("--axial-speed-m-s", v, "[-1000, 1000]")
     rotor = load_rotor(args.geometry)
     rho = args.density_kg_m3 if args.density_kg_m3 else float(density_kg_m3(0.0))
     records = []

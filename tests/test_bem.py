@@ -57,14 +57,26 @@ def test_hover_momentum_bound(cfg, request):
         assert 0.3 < ideal / float(loads.power_w) < 1.0
 
 
+def test_prandtl_loss_factor_by_hand():
+    """Station r = 1.44 m of R = 1.6 m (hub 0.32 m), B = 2, φ = 0.1 rad:
+    f_tip = B/2 (R − r)/(r sin φ) = 0.16/(1.44 · 0.0998334) = 1.112965,
+    F_tip = (2/π) acos(e^−1.112965) = 0.786858; f_hub = 1.12/(0.32 · 0.0998334) = 35.06, F_hub = 1."""
+    from evtol_planner.model.bem import StationGeometry, prandtl_loss_factor
+    geom = StationGeometry(r=1.44, chord=None, twist=None, weight=None, radius=1.6, hub_radius=0.32, blades=2)
+    assert float(prandtl_loss_factor(0.1, geom, tip_loss=True, hub_loss=False)) == pytest.approx(0.786858, rel=1e-6)
+    assert float(prandtl_loss_factor(0.1, geom, tip_loss=True, hub_loss=True)) == pytest.approx(0.786858, rel=1e-6)
+    assert float(prandtl_loss_factor(0.1, geom, tip_loss=False, hub_loss=False)) == 1.0
+
+
 def test_hover_trim_of_shipped_aircraft(paper_aircraft, default_aircraft):
+    """Pinned (docs/model.md): default 103.79 rad/s and 87.52 kW per lift rotor, paper-code
+    72.16 rad/s and 105.67 kW (just above its stated 103,652 W limit), to 0.2 %."""
     weight_per_rotor = 3724 * 9.81 / 8
     omega, thrust, power = hover_trim(default_aircraft)
     assert thrust == pytest.approx(weight_per_rotor, rel=1e-6)
-    assert 80e3 < power < 95e3              # ≈ 87.5 kW, below the 103,652 W limit
-    assert 900 < omega * 30 / np.pi < 1100  # ≈ 990 rpm
-    _, _, power_paper = hover_trim(paper_aircraft)
-    assert 103_652 < power_paper < 110e3    # ≈ 105.7 kW: just above the stated limit
+    assert power == pytest.approx(87_516.0, rel=2e-3) and omega == pytest.approx(103.79, rel=2e-3)
+    omega_paper, _, power_paper = hover_trim(paper_aircraft)
+    assert power_paper == pytest.approx(105_669.0, rel=2e-3) and omega_paper == pytest.approx(72.16, rel=2e-3)
 
 
 def test_bracketed_solve_zeroes_residual(default_aircraft):

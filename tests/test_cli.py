@@ -5,6 +5,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 from evtol_planner.config import PAPER_CODE_CONFIG
 
 BIN = Path(sys.executable).parent
@@ -42,5 +45,62 @@ def test_plan_refuses_bad_input_naming_the_field():
     too_few = run("plan", "--control-points", 3, "--quiet")
     assert too_few.returncode == 2
     assert "num_control_points" in too_few.stderr and "allowed range" in too_few.stderr
-    unknown = run("plan", "--rotor-model", "nested")
-    assert unknown.returncode == 2 and "--rotor-model" in unknown.stderr
+    unknown = run("plan", "--transcription", "nested")
+    assert unknown.returncode == 2 and "--transcription" in unknown.stderr and "invalid choice" in unknown.stderr
+
+
+APC = Path(__file__).parent / "data" / "apc10x5" / "apc_10x5.yaml"
+
+
+def test_rotor_cli_reports_the_bem_loads_and_their_coefficients():
+    """`evtol-planner rotor --json` at 5400 rpm, 0 and 5 m/s: the loads of bem.rotor_loads at
+    Ω = 5400·π/30 = 565.49 rad/s and sea-level ρ = 1.225, and the coefficients written out
+    by hand from them (n = 90 rev/s, D = 0.254 m): CT = T/(ρn²D⁴), CP = P/(ρn³D⁵), η = TV/P."""
+    from evtol_planner.config import load_rotor
+    from evtol_planner.model.bem import rotor_loads
+    out = run("rotor", APC, "--rpm", 5400, "--axial-speed-m-s", 0, 5, "--json")
+    assert out.returncode == 0, out.stderr
+    records = json.loads(out.stdout)
+    rotor = load_rotor(APC)
+    assert [(r["rpm"], r["axial_speed_m_s"]) for r in records] == [(5400.0, 0.0), (5400.0, 5.0)]
+    n, d, rho = 90.0, 0.254, 1.225
+    for r in records:
+        loads = rotor_loads(rotor, 565.4866776461628, r["axial_speed_m_s"], rho)
+        assert r["thrust_n"] == pytest.approx(float(loads.thrust_n), rel=1e-6)
+        assert r["power_w"] == pytest.approx(float(loads.power_w), rel=1e-6)
+        assert r["ct"] == pytest.approx(r["thrust_n"] / (rho * n**2 * d**4), rel=1e-3)
+        assert r["cp"] == pytest.approx(r["power_w"] / (rho * n**3 * d**5), rel=1e-3)
+    assert records[0]["efficiency"] == 0.0
+    assert records[1]["efficiency"] == pytest.approx(records[1]["thrust_n"] * 5.0 / records[1]["power_w"], rel=1e-12)
+    bad = run("rotor", APC, "--rpm", 5400, "--density-kg-m3", -1.0)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+def test_plan_plot_writes_a_complete_png(tmp_path):
+    """`plan --plot`: a PNG of the Fig 3/4 panels (its signature and header read back), written
+    atomically (no temporary file left beside it)."""
+    import struct
+    path = tmp_path / "fig.png"
+    out = run("plan", "--config", PAPER_CODE_CONFIG, "--intervals", 20, "--plot", path, "--quiet")
+    assert out.returncode == 0, out.stderr
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR"
+    width, height = struct.unpack(">II", data[16:24])
+    assert width > 800 and height > 600 and len(data) > 50_000
+    assert [p.name for p in tmp_path.iterdir()] == ["fig.png"]
+
+
+def test_uncompiled_functions_give_the_same_plan(paper_aircraft, monkeypatch, tmp_path):
+    """EVTOL_NO_COMPILE=1 (CasADi's virtual machine instead of the compiled C, in an empty
+    cache): the same optimum to 1e-9 and the same IPOPT iterations."""
+    from evtol_planner.ocp.problem import TransitionProblem
+    from evtol_planner.request import PlanRequest, resolve_request
+    req = resolve_request(PlanRequest(num_control_points=6, intervals=20), paper_aircraft)
+    compiled = TransitionProblem(paper_aircraft, 6, "collocation", 20).solve(req)
+    monkeypatch.setenv("EVTOL_NO_COMPILE", "1")
+    monkeypatch.setenv("EVTOL_CACHE_DIR", str(tmp_path))
+    plain = TransitionProblem(paper_aircraft, 6, "collocation", 20).solve(req)
+    assert not list(tmp_path.glob("*.so"))                       # nothing was compiled
+    assert plain.iterations == compiled.iterations
+    assert plain.energy_j == pytest.approx(compiled.energy_j, rel=1e-9)
+    assert np.allclose(plain.control_points_rad_s, compiled.control_points_rad_s, rtol=1e-7, atol=1e-6)

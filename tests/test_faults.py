@@ -96,7 +96,10 @@ def test_second_goal_rejected_cancel_within_a_second_then_next_goal_succeeds(pla
     from evtol_msgs.action import PlanTransition as A
     node, _, action, _, proc = planner
     feedback = []
-    first = action.send_goal_async(A.Goal(final_speed_m_s=46.0), feedback_callback=lambda f: feedback.append(f))
+    # the paper's march on the default aircraft iterates for tens of seconds (hundreds of
+    # IPOPT iterations): the cancel cannot arrive after a fast solve has already finished
+    first = action.send_goal_async(A.Goal(final_speed_m_s=46.0, transcription="paper"),
+                                   feedback_callback=lambda f: feedback.append(f))
     assert _spin_until(node, first.done, 30) and first.result().accepted
     # the solve is running once feedback arrives: now a second goal must be turned away
     assert _spin_until(node, lambda: bool(feedback), 60)

@@ -48,13 +48,15 @@ def _run_until(proc, pattern, lines, timeout):
 
 @pytest.mark.parametrize("victim, when", [("evtol-sim-node", "flying"), ("evtol-planner-node", "flying"),
                                           ("evtol-planner-node", "solving")])
-def test_run_survives_a_killed_node_and_reports_it(victim, when):
+def test_run_survives_a_killed_node_and_reports_it(victim, when, tmp_path):
     """The paper-code aircraft at 20 intervals solves in seconds (the default aircraft's
-    stalling polar takes ~80 s at 20 intervals); the fault handling does not depend on it."""
+    stalling polar takes ~80 s at 20 intervals); the fault handling does not depend on it. A
+    restarted sim flies the rest of the stream: read from the run's recording, its rotor speeds
+    from 1 s after the restart on are those of the setpoints it is sent."""
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     config = Path(__file__).parents[1] / "evtol_planner" / "configs" / "lift_plus_cruise_paper_code.yaml"
     proc = subprocess.Popen([str(BIN / "evtol-planner"), "run", "--config", str(config), "--intervals", "20",
-                             "--fly-seconds", "5"],
+                             "--fly-seconds", "5", "--record", str(tmp_path), "--name", "faults"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
     try:
@@ -64,6 +66,7 @@ def test_run_survives_a_killed_node_and_reports_it(victim, when):
             time.sleep(2.0)
         pid = _children(proc.pid)[victim]
         os.kill(pid, signal.SIGKILL)
+        killed_ns = time.time_ns()
         rest, _ = proc.communicate(timeout=240)
         lines.append(rest)
     finally:
@@ -82,3 +85,56 @@ def test_run_survives_a_killed_node_and_reports_it(victim, when):
     else:
         assert after > 100, "the sim stopped publishing after the planner died (it should hold and go on)"
     assert not _children(proc.pid)        # everything stopped at the end
+    if name == "sim":
+        _assert_rotors_follow_the_setpoints(next(tmp_path.glob("*_faults")), killed_ns + 1_000_000_000)
+
+
+def _assert_rotors_follow_the_setpoints(bag, since_ns):
+    """Each /sim/rotors message logged after ``since_ns`` carries the lift and cruise speeds of
+    the setpoint logged just before it, within 2 rad/s (the 50 ms jitter buffer at the lift
+    rotors' fastest change)."""
+    import numpy as np
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    setpoints, rotors = [], []
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, t_ns, raw in reader.messages():
+            if conn.topic == "/planner/rotor_setpoints":
+                m = reader.deserialize(raw, conn.msgtype)
+                setpoints.append((t_ns, m.lift_front_rad_s, m.cruise_rad_s))
+            elif conn.topic == "/sim/rotors" and t_ns > since_ns:
+                m = reader.deserialize(raw, conn.msgtype)
+                rotors.append((t_ns, m.lift_front_speed_rad_s, m.cruise_speed_rad_s))
+    assert len(rotors) > 50 and setpoints
+    sp = np.array(setpoints)
+    diffs = []
+    for t_ns, lift, cruise in rotors:
+        i = np.searchsorted(sp[:, 0], t_ns) - 1
+        if i >= 0:
+            diffs.append(max(abs(lift - sp[i, 1]), abs(cruise - sp[i, 2])))
+    print(f"restarted sim vs stream: median {np.median(diffs):.2f}, 90th percentile {np.percentile(diffs, 90):.2f} rad/s")
+    assert np.median(diffs) < 2.0
+
+
+def test_restart_cap_then_giving_up_and_non_restartable_children():
+    """``Children.supervise`` on processes that exit at once: a sim is restarted MAX_RESTARTS
+    (3) times, each reported with its count, then the run gives up naming the process; a child
+    that is not restartable (the recorder) is reported and the run goes on without it."""
+    from evtol_planner.run import Children
+    children = Children()
+    quit_at_once = [sys.executable, "-c", "import sys; sys.exit(3)"]
+    children.start("sim", quit_at_once, dict(os.environ))
+    children.start("recorder", quit_at_once, dict(os.environ))
+    events = []
+    with pytest.raises(SystemExit) as gave_up:
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            events += children.supervise()
+            time.sleep(0.05)
+    assert "the sim process exited with code 3" in str(gave_up.value)
+    assert "restarted 3 times already; giving up" in str(gave_up.value)
+    restarts = [e for e in events if e.startswith("the sim process")]
+    assert [e.split("(restart ")[1] for e in restarts] == ["1 of 3)", "2 of 3)", "3 of 3)"]
+    assert any(e.startswith("the recorder process exited with code 3") and e.endswith("continuing without it")
+               for e in events)
+    assert "recorder" not in children.procs

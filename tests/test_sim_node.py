@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import stop
@@ -112,6 +113,35 @@ def test_setpoint_stream_stop_is_reported_held_and_resumed(peer):
     resumed = lambda: [m for t, level, m, _ in _messages(got, resumed_at) if level == 0 and m == "setpoints resumed"]
     assert _spin_for(node, 3, lambda: bool(resumed()))
     assert _spin_for(node, 2, lambda: got["rotors"][-1].lift_front_speed_rad_s == 102.0)
+
+
+def test_setpoints_are_flown_at_their_plan_times_not_on_arrival(peer):
+    """A whole second of setpoints with real plan times (a lift-speed ramp 100 + 20·t rad/s at
+    100 Hz), published at once: the sim flies them at their plan times behind its 50 ms jitter
+    buffer, interpolating between samples. Read from /sim/rotors against the sim time of the
+    /sim/state published with it: the speed ramps at 20 rad/s per sim second (on arrival it
+    would jump to the last sample, 119.8 rad/s), from 100 rad/s at the plan's start."""
+    from evtol_msgs.msg import RotorSpeedSetpoint
+    node, pub, got, sim, _ = peer
+    start_index = len(got["state"])
+    for k in range(100):
+        t = k / 100
+        pub.publish(RotorSpeedSetpoint(lift_front_rad_s=100.0 + 20.0 * t, lift_rear_rad_s=100.0, cruise_rad_s=50.0,
+                                       plan_time_s=t))
+    assert _spin_for(node, 10, lambda: len(got["state"]) > start_index + 300)
+    stamp = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)
+    time_of = {stamp(s): s.time_s for s in got["state"][start_index:]}
+    pairs = np.array([(time_of[stamp(r)], r.lift_front_speed_rad_s) for r in got["rotors"]
+                      if stamp(r) in time_of])
+    ramp = pairs[(pairs[:, 1] > 100.5) & (pairs[:, 1] < 119.0)]
+    slope, offset = np.polyfit(ramp[:, 0], ramp[:, 1], 1)
+    start = (100.0 - offset) / slope                     # sim time at which the plan started
+    print(f"ramp: {len(ramp)} samples, slope {slope:.3f} rad/s², plan start at sim time {start:.3f} s")
+    assert slope == pytest.approx(20.0, rel=0.02)
+    assert np.abs(ramp[:, 1] - (offset + slope * ramp[:, 0])).max() < 0.05        # linear in between
+    assert ramp[:, 0].max() - ramp[:, 0].min() > 0.8                            # flown over ~1 s of sim time
+    assert pairs[np.argmin(pairs[:, 0]), 1] < 100.5                         # from the ramp's start
+    assert abs(start - pairs[:, 0].min()) < 0.06
 
 
 def test_burst_of_setpoints_all_taken_and_recorded(peer):

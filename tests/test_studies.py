@@ -180,3 +180,52 @@ def test_a_warm_started_point_keeps_the_lower_objective_of_its_two_starts(defaul
     monkeypatch.setitem(S._CACHES, "", stub)
     record, _ = S.solve_point(task, warm)
     assert [s["start"] for s in record["starts"]] == ["neighbour"] and record["energy_j"] == 2.5
+
+
+def test_resume_from_a_partial_file_solves_only_the_missing_points(tmp_path):
+    """A sweep interrupted after its first point (the file holds one record, not complete):
+    --resume keeps that record as it is and solves the rest; E(N) then decreases with N."""
+    out = tmp_path / "partial.json"
+    tasks = S.refinement_tasks([4, 6, 8], intervals=20)
+    first = S.run_sweep(tasks, out_path=out, workers=1, study="refinement", summary_fn=S.refinement_summary)
+    saved = json.loads(out.read_text())
+    kept = saved["results"][0]
+    saved["results"], saved["complete"] = [kept], False
+    out.write_text(json.dumps(saved))
+    again = S.run_sweep(tasks, out_path=out, workers=1, resume=True, study="refinement",
+                        summary_fn=S.refinement_summary)
+    by_key = {r["key"]: r for r in again}
+    assert by_key[kept["key"]]["wall_s"] == kept["wall_s"]                     # not solved again
+    assert sorted(by_key) == sorted(r["key"] for r in first)
+    assert all(r["success"] for r in again)
+    energies = [by_key[f"N={n}"]["energy_j"] for n in (4, 6, 8)]
+    assert energies[0] > energies[1] > energies[2]                             # monotone E(N)
+    assert json.loads(out.read_text())["summary"]["energy_monotone"] is True
+
+
+def test_point_time_limit_records_a_failure_and_the_sweep_goes_on(tmp_path):
+    """A point whose solves exceed --point-time-limit is recorded as failed, naming the limit;
+    the next point is still solved."""
+    tasks = [dict(t, time_limit_s=1e-3) if t["control_points"] == 4 else t
+             for t in S.refinement_tasks([4, 6], intervals=20)]
+    records = S.run_sweep(tasks, out_path=tmp_path / "limited.json", workers=1, study="refinement",
+                          summary_fn=S.refinement_summary)
+    by_n = {r["control_points"]: r for r in records}
+    assert not by_n[4]["success"] and "time limit" in by_n[4]["status"]
+    assert by_n[6]["success"]
+
+
+def test_a_warm_start_over_its_iteration_cap_is_solved_cold(paper_aircraft, monkeypatch):
+    """The fallback policy (ocp/ipopt.py): a warm start that hits WARM's iteration cap (here 3)
+    is followed by the cold solve from the initial guess, and both attempts are listed."""
+    from evtol_planner.ocp import ipopt
+    from evtol_planner.ocp.problem import TransitionProblem
+    from evtol_planner.request import PlanRequest, resolve_request
+    monkeypatch.setitem(ipopt.OPTION_SETS, "warm", dict(ipopt.WARM, max_iter=3))
+    problem = TransitionProblem(paper_aircraft, 6, "collocation", 20)
+    req = resolve_request(PlanRequest(num_control_points=6, intervals=20), paper_aircraft)
+    far = resolve_request(PlanRequest(num_control_points=6, intervals=20, final_speed_m_s=30.0), paper_aircraft)
+    start = problem.solve(far)
+    sol = problem.solve(req, initial_z=start.z)
+    assert sol.attempts == ["warm start: Maximum_Iterations_Exceeded", "initial guess: Solve_Succeeded"]
+    assert sol.success and sol.iterations > 3
