@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import stop
+
 from evtol_planner.telemetry.bag import RecordingError, find_mcap, iter_messages, recording_info, recover
 from evtol_planner.telemetry.recorder import TOPICS, ros2msg_schema
 
@@ -179,6 +181,39 @@ def test_replay_reproduces_sequence_and_timing(node, tmp_path):
     t = np.array([r[1] for r in received])
     assert abs((t[-1] - t[0]) - 1.99 / 2) < 0.15
     assert np.percentile(np.abs(np.diff(t) - 0.005), 95) < 0.02
+
+
+def test_replay_start_offset_and_loop(node, tmp_path):
+    """--start-offset 1 skips the first second of the recording (200 messages at 100 Hz: the
+    first received is the one recorded 1 s in); --loop starts over at the end, until stopped."""
+    import rclpy
+    from evtol_msgs.msg import AircraftState
+    folder = tmp_path / "source"
+    proc = _start_recorder(folder)
+    _publish_states(node, 200, 100.0)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=30)
+    received = []
+    node.create_subscription(AircraftState, "/sim/state", lambda m: received.append(m.time_s), 1000)
+
+    def play(*args, until=None, timeout=30):
+        player = subprocess.Popen([str(BIN / "evtol-planner"), "replay", str(folder), "--topics", "/sim/state", *args],
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        end = time.monotonic() + timeout
+        while player.poll() is None and time.monotonic() < end and not (until and until()):
+            rclpy.spin_once(node, timeout_sec=0.01)
+        for _ in range(50):
+            rclpy.spin_once(node, timeout_sec=0.01)
+        stop(player, signal.SIGINT)
+        return player
+
+    play("--start-offset", "1.0", "--rate", "4")
+    assert received and 99.0 <= received[0] <= 101.0 and received[-1] == 199.0
+    assert received == sorted(received) and len(received) >= 98
+    received.clear()
+    looping = play("--loop", "--rate", "8", until=lambda: received.count(0.0) >= 2)
+    assert received.count(0.0) >= 2 and received.index(199.0) < len(received) - 1   # started over
+    assert looping.returncode is not None
 
 
 @pytest.mark.parametrize("kind", ["missing", "not_mcap", "truncated"])
