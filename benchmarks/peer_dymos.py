@@ -73,7 +73,7 @@ def point_function(aircraft):
 
 
 def build_problem(aircraft, transcription: str, segments: int, order: int = 3, tol: float = 1e-8,
-                  maxiter: int = 500):
+                  maxiter: int = 500, optimizer: str = "SLSQP"):
     import dymos as dm
     import openmdao.api as om
 
@@ -123,7 +123,7 @@ def build_problem(aircraft, transcription: str, segments: int, order: int = 3, t
     h0, band = mission.altitude_m, mission.altitude_band_m
     tx = (dm.Radau if transcription == "radau" else dm.GaussLobatto)(num_segments=segments, order=order)
     prob = om.Problem(reports=False)
-    prob.driver = om.ScipyOptimizeDriver(optimizer="SLSQP", tol=tol, maxiter=maxiter, disp=False)
+    prob.driver = om.ScipyOptimizeDriver(optimizer=optimizer, tol=tol, maxiter=maxiter, disp=False)
     prob.driver.declare_coloring()
     traj = prob.model.add_subsystem("traj", dm.Trajectory())
     phase = traj.add_phase("phase0", dm.Phase(ode_class=TransitionODE, transcription=tx))
@@ -223,7 +223,8 @@ def resimulate_plan(plan: dict, workdir: Path) -> dict:
     return json.loads(out.read_text())
 
 
-def solve_dymos(aircraft, transcription, segments, order=3, tol=1e-8, maxiter=500, workdir=None):
+def solve_dymos(aircraft, transcription, segments, order=3, tol=1e-8, maxiter=500, workdir=None,
+                optimizer="SLSQP"):
     """One Dymos solve → row dict (times, iterations, E, T, η, re-simulated E)."""
     import dymos as dm
 
@@ -236,7 +237,7 @@ def solve_dymos(aircraft, transcription, segments, order=3, tol=1e-8, maxiter=50
     os.chdir(workdir)                  # OpenMDAO writes its coloring and output files here
     try:
         t0 = time.perf_counter()
-        prob, phase = build_problem(aircraft, transcription, segments, order, tol, maxiter)
+        prob, phase = build_problem(aircraft, transcription, segments, order, tol, maxiter, optimizer)
         prob.setup(check=False)
         initial_guess(phase, aircraft, guess)
         prob.final_setup()
@@ -244,8 +245,8 @@ def solve_dymos(aircraft, transcription, segments, order=3, tol=1e-8, maxiter=50
         with contextlib.redirect_stdout(io.StringIO()):
             dm.run_problem(prob, run_driver=True, simulate=False)
         t2 = time.perf_counter()
-        result = prob.driver._scipy_optimize_result          # SLSQP's own result
-        iterations, message, success = int(result.nit), str(result.message), bool(result.success)
+        result = prob.driver._scipy_optimize_result          # the SciPy optimizer's own result
+        iterations, message, success = int(getattr(result, "nit", -1)), str(result.message), bool(result.success)
         ts = lambda n: np.asarray(prob.get_val(f"traj.phase0.timeseries.{n}")).ravel()
         time_s = ts("time")
         states = np.stack([ts(n) for n in STATES], -1)
@@ -257,7 +258,7 @@ def solve_dymos(aircraft, transcription, segments, order=3, tol=1e-8, maxiter=50
     finally:
         os.chdir(cwd)
     eta = float(transition_efficiency(aircraft.mass_kg, aircraft.gravity_m_s2, states[0], states[-1], energy))
-    return {"solver": f"Dymos {transcription} ({segments} segments, order {order}), SLSQP", "build_s": t1 - t0,
+    return {"solver": f"Dymos {transcription} ({segments} segments, order {order}), {optimizer}", "build_s": t1 - t0,
             "solve_s": t2 - t1, "iterations": iterations, "success": success, "message": message,
             "energy_j": energy, "duration_s": duration, "efficiency": eta, "nodes": nodes,
             "resim_energy_j": resim["energy_j"], "resim_final_speed_m_s": resim["final_speed_m_s"],

@@ -57,6 +57,23 @@ MUTANTS = {
                           "upper_powers.append(torque * omega[i])", "power limits on the fitted map, not its upper curve",
                           ["tests/test_optimizer.py::test_resimulation_reproduces_the_plan",
                            "tests/test_optimizer.py::test_nominal_plans_are_pinned_and_the_default_one_flies_as_planned"]),
+    "setpoints-on-arrival": ("sim_node/simulator.py", "        if plan_time_s < 0:                      # unscheduled: due now",
+                             "        if True:                      # unscheduled: due now",
+                             "the sim flies every setpoint on arrival, ignoring its plan time",
+                             ["tests/test_sim_node.py::test_setpoints_are_flown_at_their_plan_times_not_on_arrival"]),
+    "restart-cap-4": ("evtol_planner/run.py", "    MAX_RESTARTS = 3", "    MAX_RESTARTS = 4", "a fourth restart",
+                      ["tests/test_restarts.py::test_restart_cap_then_giving_up_and_non_restartable_children"]),
+    "resume-resolves": ("evtol_planner/studies.py", "    todo = [t for t in tasks if t[\"key\"] not in done]",
+                        "    todo = list(tasks)", "--resume solves every point again",
+                        ["tests/test_studies.py::test_resume_from_a_partial_file_solves_only_the_missing_points"]),
+    "no-geopotential": ("evtol_planner/model/atmosphere.py",
+                        "    return EARTH_RADIUS_M * altitude_m / (EARTH_RADIUS_M + altitude_m)",
+                        "    return altitude_m", "ISA laws on geometric altitude",
+                        ["tests/test_model.py::test_isa_density_against_the_standard_table"]),
+    "replay-offset-ignored": ("evtol_planner/telemetry/replay.py",
+                              "        first_ns = info.start_ns + int(start_offset_s * 1e9)",
+                              "        first_ns = info.start_ns", "replay ignores --start-offset",
+                              ["tests/test_recording.py::test_replay_start_offset_and_loop"]),
 }
 
 

@@ -184,8 +184,9 @@ def test_replay_reproduces_sequence_and_timing(node, tmp_path):
 
 
 def test_replay_start_offset_and_loop(node, tmp_path):
-    """--start-offset 1 skips the first second of the recording (200 messages at 100 Hz: the
-    first received is the one recorded 1 s in); --loop starts over at the end, until stopped."""
+    """--start-offset 1 skips the first second of the recording: exactly the messages logged
+    from then on (counted with rosbags) are published, none earlier; --loop starts over at the
+    end, until stopped."""
     import rclpy
     from evtol_msgs.msg import AircraftState
     folder = tmp_path / "source"
@@ -207,9 +208,18 @@ def test_replay_start_offset_and_loop(node, tmp_path):
         stop(player, signal.SIGINT)
         return player
 
-    play("--start-offset", "1.0", "--rate", "4")
-    assert received and 99.0 <= received[0] <= 101.0 and received[-1] == 199.0
-    assert received == sorted(received) and len(received) >= 98
+    # the messages logged from 1 s after the recording's start on, read with rosbags
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        start = reader.start_time
+        late = [reader.deserialize(raw, c.msgtype).time_s for c, t, raw in reader.messages() if t >= start + 1_000_000_000]
+    offset = play("--start-offset", "1.0", "--rate", "4")
+    # exactly those were published (the first few may be lost to a subscriber that has not
+    # matched yet: a volatile topic), and none before them
+    assert f"replayed {len(late)} messages" in offset.stdout.read() and 0 < len(late) < 200 and late[0] > 0
+    assert received and min(received) >= late[0] and received[-1] == 199.0
+    assert received == sorted(received) and len(received) >= 50
     received.clear()
     looping = play("--loop", "--rate", "8", until=lambda: received.count(0.0) >= 2)
     assert received.count(0.0) >= 2 and received.index(199.0) < len(received) - 1   # started over
