@@ -8,13 +8,8 @@ own model at one point (``model.symbolic.map_node_function`` calling the rotor m
 the function the paper's march uses), vectorized over the nodes, with exact partials from the
 same CasADi function's Jacobian (each node depends on its own inputs only: diagonal partials).
 The same constraints and bounds (ocp/constraints.py), the same terminal conditions and the
-same objective E. Differences in formulation, stated in the output:
-  * controls: Dymos's own (a value per control node, continuous with continuous rate), not the
-    project's natural cubic spline through 8 knots per rotor: more freedom, so E can be lower;
-  * no regularization R in the objective (Dymos minimizes E alone);
-  * the constraints hold at Dymos's nodes, ours at the Hermite–Simpson points;
-  * optimizer: SLSQP (ScipyOptimizeDriver, the best installable here: pyoptsparse, which would
-    bring IPOPT or SNOPT to OpenMDAO, has no distribution on the package index), ours IPOPT.
+same objective E. The differences in formulation are listed in DIFFERENCES and printed with
+the results.
 Each optimum is re-simulated through ``evtol-planner simulate`` (full BEM, DOP853), Dymos's from
 its control polynomials (per segment, through its nodes) sampled at 201 uniform knots of a C²
 spline, written as a plan file (``dymos_plan``).
@@ -39,6 +34,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+DIFFERENCES = (
+    "controls: Dymos's own (a value per control node, continuous with continuous rate), not the project's "
+    "natural cubic spline through 8 knots per rotor: more freedom, so E can be lower",
+    "no regularization R in Dymos's objective (it minimizes E alone; ours adds R, 0.0025 % of E)",
+    "the path constraints hold at Dymos's nodes, ours at the Hermite–Simpson points",
+    "optimizer: SLSQP (ScipyOptimizeDriver; the best installable here: pyoptsparse, which would bring IPOPT or "
+    "SNOPT to OpenMDAO, has no distribution on the package index), ours IPOPT",
+    "the same tolerance 1e-8 means different things: SLSQP's on the change of the scaled objective, IPOPT's on "
+    "the scaled KKT error",
+)
 STATES = ("u", "w", "theta", "q", "x", "h")
 STATE_UNITS = ("m/s", "m/s", "rad", "rad/s", "m", "m")
 STATE_REFS = (50.0, 5.0, 0.1, 0.1, 500.0, 100.0)       # the project's own scaling (ocp/layout.py)
@@ -286,6 +291,10 @@ def solve_project(aircraft, workdir):
             "resim_final_speed_m_s": resim["final_speed_m_s"], "resim_final_h_m": resim["states"]["h_m"][-1]}
 
 
+def differences() -> str:
+    return "".join(f"#   * {d}\n" for d in DIFFERENCES)
+
+
 def table(rows, ours) -> str:
     head = ("| solver | nodes | build [s] | solve [s] | iterations | E [MJ] | T [s] | η [%] | re-sim E [MJ] | "
             "re-sim ΔE | re-sim V_f [m/s] | re-sim h_f − h_0 [m] | solve time / ours | status |")
@@ -331,8 +340,8 @@ def main():
               f"--full-grid-iterations {args.full_grid_iterations}, {datetime.date.today().isoformat()}, "
               f"{platform.node()}: {os.cpu_count()} cores, Python {platform.python_version()}, "
               f"dymos {dymos.__version__}, openmdao {openmdao.__version__}, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}\n"
-              "# default aircraft, nominal transition (45 m/s, 100 m); formulation differences in the module docstring\n")
-    text = header + table(rows, ours) + "\n"
+              "# default aircraft, nominal transition (45 m/s, 100 m). Differences in formulation:\n")
+    text = header + differences() + table(rows, ours) + "\n"
     print(text)
     Path(args.out).write_text(text)
     (Path(args.out).with_suffix(".json")).write_text(json.dumps(rows, indent=1))
