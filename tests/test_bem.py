@@ -69,42 +69,53 @@ def test_prandtl_loss_factor_by_hand():
     assert float(prandtl_loss_factor(0.1, geom, tip_loss=False, hub_loss=False)) == 1.0
 
 
-def _leishman_hover(x, theta, sigma, blades, cd0, iterations=200):
+def _leishman_hover(x, theta, sigma, blades, cd0, tip_loss=True, iterations=200):
     """Blade-element momentum theory in hover after Leishman (Principles of Helicopter
     Aerodynamics, 2nd ed., eqs 3.126, 3.131, 3.137): small angles, linear lift a = 2π, Prandtl tip
-    loss, λ(r) = (σa/16F)(√(1 + 32Fθr/(σa)) − 1), F = (2/π) acos(e^−f), f = (B/2)(1 − r)/λ, then
-    C_T = ∫ 4Fλ²r dr, C_P = ∫ λ dC_T + ½σC_d0 r³ dr. An independent formulation of the same
-    physics (ours solves the exact inflow-angle residual, without small angles)."""
+    loss, λ(r) = (σa/16F)(√(1 + 32Fθr/(σa)) − 1), F = (2/π) acos(e^−f), f = (B/2)(1 − r)/λ
+    (F = 1 without tip loss), then C_T = ∫ 4Fλ²r dr, C_P = ∫ λ dC_T + ½σC_d0 r³ dr. An
+    independent formulation of the same physics (ours solves the exact inflow-angle residual,
+    without small angles)."""
     a = 2 * np.pi
-    inner = x < 1.0
+    inner = x < 1.0 if tip_loss else np.ones_like(x, dtype=bool)
     F = np.ones(inner.sum())
-    for _ in range(iterations):
+    for _ in range(iterations if tip_loss else 1):
         lam = sigma * a / (16 * F) * (np.sqrt(1 + 32 * F * theta[inner] * x[inner] / (sigma * a)) - 1)
-        F = 2 / np.pi * np.arccos(np.exp(-0.5 * blades * (1 - x[inner]) / lam))
-    d_ct = np.append(4 * F * lam**2 * x[inner], 0.0)                      # F = 0 at the tip
-    d_cp = np.append(lam, 0.0) * d_ct + 0.5 * sigma * cd0 * x**3
+        if tip_loss:
+            F = 2 / np.pi * np.arccos(np.exp(-0.5 * blades * (1 - x[inner]) / lam))
+    if tip_loss:                                                 # F = 0 at the tip
+        F, lam = np.append(F, 0.0), np.append(lam, 0.0)
+    d_ct = 4 * F * lam**2 * x
+    d_cp = lam * d_ct + 0.5 * sigma * cd0 * x**3
     return np.trapezoid(d_ct, x), np.trapezoid(d_cp, x)
 
 
 def test_hover_against_leishman_bemt():
     """A helicopter-like rotor (R 5 m, 4 blades, chord 0.35 m: σ = 0.089, twist 12° → 4°,
     C_l = 2πα, C_d = 0.01) at 40 rad/s: our BEM's thrust, power and figure of merit against
-    Leishman's BEMT within 2 % (measured −1.4 %, −1.2 %; the small-angle forms account for it)."""
+    Leishman's BEMT within 2 % (measured −1.4 %, −1.2 %; the small-angle forms account for it),
+    and what the tip loss takes (1.7 % of the thrust, 0.6 % of the power here) within 0.5 % of
+    what it takes in Leishman's (1.9 %, 0.7 %: the small-angle error nearly cancels in the ratio)."""
     R, B, chord, rho, omega = 5.0, 4, 0.35, 1.225, 40.0
     x = np.linspace(0.1, 1.0, 401)
     theta = np.radians(12.0 - 8.0 * x)
-    rotor = Rotor(B, R, 0.1 * R, x * R, np.full_like(x, chord), theta, AnalyticPolar(0.0, 2 * np.pi, 0.01, 0.0, 0.0),
-                  tip_loss=True, hub_loss=False, integration="trapezoid")
-    loads = rotor_loads(rotor, omega, 0.0, rho)
-    ct_ref, cp_ref = _leishman_hover(x, theta, B * chord / (np.pi * R), B, 0.01)
-    area, tip_speed = np.pi * R**2, omega * R
-    ct = float(loads.thrust_n) / (rho * area * tip_speed**2)
-    cp = float(loads.power_w) / (rho * area * tip_speed**3)
+    area, tip_speed, sigma = np.pi * R**2, omega * R, B * chord / (np.pi * R)
+    ours, ref = {}, {}
+    for tip_loss in (True, False):
+        rotor = Rotor(B, R, 0.1 * R, x * R, np.full_like(x, chord), theta, AnalyticPolar(0.0, 2 * np.pi, 0.01, 0.0, 0.0),
+                      tip_loss=tip_loss, hub_loss=False, integration="trapezoid")
+        loads = rotor_loads(rotor, omega, 0.0, rho)
+        ours[tip_loss] = (float(loads.thrust_n) / (rho * area * tip_speed**2),
+                          float(loads.power_w) / (rho * area * tip_speed**3))
+        ref[tip_loss] = _leishman_hover(x, theta, sigma, B, 0.01, tip_loss=tip_loss)
+    (ct, cp), (ct_ref, cp_ref) = ours[True], ref[True]
     print(f"CT {ct:.6f} vs {ct_ref:.6f}, CP {cp:.7f} vs {cp_ref:.7f}")
     assert ct == pytest.approx(ct_ref, rel=0.02)
     assert cp == pytest.approx(cp_ref, rel=0.02)
     figure_of_merit = lambda ct_, cp_: ct_**1.5 / np.sqrt(2) / cp_
     assert figure_of_merit(ct, cp) == pytest.approx(figure_of_merit(ct_ref, cp_ref), rel=0.02)
+    for i in (0, 1):                                             # thrust, power: with / without tip loss
+        assert ours[True][i] / ours[False][i] == pytest.approx(ref[True][i] / ref[False][i], rel=5e-3)
 
 
 def test_hover_trim_of_shipped_aircraft(paper_aircraft, default_aircraft):
