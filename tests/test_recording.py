@@ -236,3 +236,23 @@ def test_bad_recordings_give_clear_errors(tmp_path, kind):
     cli = subprocess.run([str(BIN / "evtol-planner"), "info", str(path)], capture_output=True, text=True)
     assert cli.returncode == 2
     assert "error" in cli.stderr and str(path) in cli.stderr and "Traceback" not in cli.stderr
+
+
+def test_recorder_takes_ros_arguments_and_refuses_bad_ones(tmp_path):
+    """`evtol-recorder FOLDER --ros-args …`: the ROS arguments go to ROS, FOLDER is the folder
+    (no folder named '--ros-args'); a stray option or a third argument is a one-line usage
+    error, exit 2, nothing created."""
+    folder = tmp_path / "with_ros_args"
+    proc = subprocess.Popen([str(BIN / "evtol-recorder"), str(folder), "--ros-args", "--log-level", "warn"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
+    end = time.monotonic() + 30
+    while time.monotonic() < end and not list(folder.glob("*.mcap.part")):
+        time.sleep(0.05)
+    assert list(folder.glob("*.mcap.part")), "the recorder did not start in FOLDER"
+    stop(proc, signal.SIGINT)
+    assert proc.returncode == 0
+    assert (folder / "metadata.yaml").exists() and not (tmp_path / "--ros-args").exists()
+    for bad in (["--bogus"], ["a", "b", "c"]):
+        out = subprocess.run([str(BIN / "evtol-recorder"), *bad], capture_output=True, text=True, cwd=tmp_path, timeout=60)
+        assert out.returncode == 2 and "usage: evtol-recorder" in out.stderr and "Traceback" not in out.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["with_ros_args"]

@@ -231,14 +231,21 @@ def main(argv=None):
 
     from ..ros_main import take_queued
 
-    argv = sys.argv[1:] if argv is None else argv      # evtol-recorder [FOLDER [NAME]]
+    from rclpy.utilities import remove_ros_args
+
+    full = sys.argv if argv is None else ["evtol-recorder", *argv]
+    argv = remove_ros_args(full)[1:]                  # evtol-recorder [FOLDER [NAME]] [--ros-args …]
+    if len(argv) > 2 or any(a.startswith("-") for a in argv):
+        print(f"evtol-recorder: error: usage: evtol-recorder [FOLDER [NAME]] [--ros-args ...], got {argv}",
+              file=sys.stderr)
+        return 2
     folder = Path(argv[0]) if argv else new_recording_dir("recordings", "recording")
     folder.mkdir(parents=True, exist_ok=True)
     bag = McapBagWriter(folder, argv[1] if len(argv) > 1 else None)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    rclpy.init(args=None, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    rclpy.init(args=full, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = Node(RECORDER_NODE_NAME)
     subscriptions = {}
     for topic, type_name in TOPICS:
