@@ -98,9 +98,6 @@ class CollocationScheme:
     def evaluation_fractions(self, n: int) -> np.ndarray:
         return np.linspace(0.0, 1.0, self.points_per_interval * n + 1)
 
-    def plan_fractions(self, n: int) -> np.ndarray:
-        return self.evaluation_fractions(n)
-
     def quadrature_weights(self, n: int) -> np.ndarray:
         w = np.append(np.tile(self.interior_weights, n), self.interior_weights[0] / 2)
         w[0] = self.interior_weights[0] / 2
@@ -134,8 +131,9 @@ class CollocationScheme:
             B.add(r0 + 2 * k, k * ny + Y_LIFT_POWER, 1.0), B.add(r0 + 2 * k + 1, k * ny + Y_LIFT_POWER + 1, 1.0)
             B.add(r1 + k, k * ny + Y_CRUISE_POWER, 1.0)
         B.add(g.add("final_speed", 1, lambda req: final_speed_bounds_m_s(req)[0], np.inf), (M - 1) * ny + Y_SPEED, 1.0)
+        quadrature = self.quadrature_weights(n)
         weights = np.zeros(ny * M)
-        weights[Y_ENERGY::ny] = self.quadrature_weights(n)
+        weights[Y_ENERGY::ny] = quadrature
         model = setup.rotor_model
         zs, ps = ca.MX.sym("z", lay.size), ca.MX.sym("p", 4)
         # the point data are held constant when differentiating (exact Taylor data, separable.py)
@@ -147,7 +145,6 @@ class CollocationScheme:
                                  point_data=lambda z, p: data(z, p),
                                  numeric_point_parameters=lambda p: np.append(p[:3], 1.0 / n),
                                  numeric_point_data=model.point_data, objective_hessian=setup.regularization)
-        quadrature = self.quadrature_weights(n)
 
         def outputs(z, p):
             z, p = np.asarray(z, dtype=float).ravel(), np.asarray(p, dtype=float).ravel()
@@ -185,9 +182,6 @@ class PaperMarch:
 
     def evaluation_fractions(self, n: int) -> np.ndarray:
         return np.linspace(0.0, 1.0, 2 * n + 1)        # nodes and the midpoint stages
-
-    def plan_fractions(self, n: int) -> np.ndarray:
-        return np.linspace(0.0, 1.0, n + 1)
 
     def build(self, setup: Setup) -> BuiltNLP:
         ac, lay, n = setup.aircraft, setup.layout, setup.intervals
@@ -229,7 +223,7 @@ class PaperMarch:
                "g": ca.vertcat(*g.expressions)}
         values = ca.Function("outputs", [z, p], [energy, duration, v["controls"], X_nodes, omega[:, ::2],
                                                  power[:, ::2], alpha, lift])
-        fractions = self.plan_fractions(n)
+        fractions = np.linspace(0.0, 1.0, n + 1)           # the plan reports the march's nodes
 
         def outputs(z_num, p_num):
             e, T, c, x_nodes, om, pw, a, l = (np.asarray(val) for val in values(z_num, p_num))
