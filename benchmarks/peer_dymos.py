@@ -37,7 +37,8 @@ sys.path.insert(0, str(ROOT))
 DIFFERENCES = (
     "controls: Dymos's own (a value per control node, continuous with continuous rate), not the project's "
     "natural cubic spline through 8 knots per rotor: more freedom, so E can be lower",
-    "no regularization R in Dymos's objective (it minimizes E alone; ours adds R, 0.0025 % of E)",
+    "no regularization R in Dymos's objective (it minimizes E alone; ours adds R, 7.7 kJ or 0.05 % of E at the "
+    "optimum, which moves E by +0.0025 %)",
     "the path constraints hold at Dymos's nodes, ours at the Hermite–Simpson points",
     "optimizer: SLSQP (ScipyOptimizeDriver; the best installable here: pyoptsparse, which would bring IPOPT or "
     "SNOPT to OpenMDAO, has no distribution on the package index), ours IPOPT",

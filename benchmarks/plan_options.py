@@ -45,7 +45,7 @@ def run(solver, **args):
 
 
 def cell(wall, iterations, status, energy):
-    return f"{wall:5.3f} s {iterations:4d} it {status[:14]:14s} E {energy / 1e6:7.3f} MJ"
+    return f"{wall:5.3f} s {iterations:4d} it {status[:14]:14s} E+R {energy / 1e6:7.3f} MJ"
 
 
 def print_totals(columns, totals, product):

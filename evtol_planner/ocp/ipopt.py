@@ -12,16 +12,18 @@ import numpy as np
 
 WARM_MAX_ITERATIONS = 300   # IPOPT iterations of a warm-started solve before it is given up
 
-# the cold solve. LOQO's barrier rule instead of the quality-function search: 41 instead of 74
-# iterations on the nominal plan, 2.6x less time over eleven requests across the studies'
-# ranges, and no spurious infeasibility at 60 m/s. MUMPS with the QAMD ordering: 5.7 instead of
-# 7.8 ms per iteration on this KKT system of ~2.5k rows (METIS pays off only on larger ones).
+# the cold solve. LOQO's barrier rule instead of the quality-function search: 39 instead of 64
+# iterations on the nominal plan, 6.9x less time over eleven requests across the studies'
+# ranges, and no spurious infeasibility at 60 m/s (2026-12-16). MUMPS with the QAMD ordering:
+# 5.7 instead of 7.8 ms per iteration on this KKT system of ~2.5k rows (2026-12-15; METIS pays
+# off only on larger ones).
 COLD = {"print_level": 0, "tol": 1e-8, "constr_viol_tol": 1e-8, "max_iter": 1500, "mu_strategy": "adaptive",
         "mu_oracle": "loqo", "mumps_pivot_order": 6, "sb": "yes"}
 # a re-solve from a previous primal point, with IPOPT's own start for the multipliers and
-# barrier: 48–67 iterations for V_f 40/46/50 from the 45 m/s optimum, against 50–159 from a
-# primal-dual start. A warm start that has not converged after WARM_MAX_ITERATIONS is not near
-# its optimum: the cold solve follows.
+# barrier: 75, 52, 50 iterations for V_f 40/46/50 from the 45 m/s optimum, 1.16 s in all against
+# 1.22 s from a primal-dual start (40, 53, 112: better near the previous target, worse far from
+# it). A warm start that has not converged after WARM_MAX_ITERATIONS is not near its optimum:
+# the cold solve follows.
 WARM = dict(COLD, max_iter=WARM_MAX_ITERATIONS)
 # the adaptive barrier update is fastest here but can wander off to a spurious infeasibility
 # on this nonconvex problem; the monotone (Fiacco–McCormick) update is the last resort
