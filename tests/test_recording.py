@@ -2,6 +2,7 @@
 (rosbags), Rerun conversion verified by `rerun rrd verify`; replay reproduces the sequence and
 its timing; bad paths give clear errors."""
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -256,3 +257,38 @@ def test_recorder_takes_ros_arguments_and_refuses_bad_ones(tmp_path):
         out = subprocess.run([str(BIN / "evtol-recorder"), *bad], capture_output=True, text=True, cwd=tmp_path, timeout=60)
         assert out.returncode == 2 and "usage: evtol-recorder" in out.stderr and "Traceback" not in out.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["with_ros_args"]
+
+
+def _file_size_limit(limit_bytes):
+    """preexec_fn: the child's files may not grow past ``limit_bytes`` (writes then fail with
+    EFBIG, as on a full disk with ENOSPC; SIGXFSZ ignored so the write returns the error)."""
+    import resource
+
+    def apply():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    return apply
+
+
+def test_a_file_that_cannot_grow_keeps_what_was_flushed_without_a_traceback(node, tmp_path):
+    """The recorder's file stops growing mid-stream (a 64 kB file-size limit: writes fail like on
+    a full disk): one error line naming the folder and what is kept, no traceback, the recorder
+    keeps running until stopped, and `evtol-planner recover` restores an in-order prefix."""
+    folder = tmp_path / "full"
+    proc = subprocess.Popen([str(BIN / "evtol-recorder"), str(folder)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, preexec_fn=_file_size_limit(64 * 1024))
+    _publish_states(node, 4000, 1000.0, during=lambda i: i == 3999)
+    stop(proc, signal.SIGINT)
+    out = proc.stdout.read()
+    print(out)
+    assert "Traceback" not in out
+    error_lines = [line for line in out.splitlines() if "error: writing" in line]
+    assert len(error_lines) == 1 and str(folder) in error_lines[0] and "evtol-planner recover" in error_lines[0]
+    assert proc.returncode == 1
+    assert list(folder.glob("*.mcap.part")) and not (folder / "metadata.yaml").exists()
+    info = recover(folder)
+    kept = [m.time_s for topic, _, _, m in iter_messages(folder, topics=["/sim/state"])]
+    flushed = int(re.search(r"at least the (\d+) messages", error_lines[0]).group(1))
+    print(f"kept {len(kept)} of 3999 (flushed {flushed})")
+    assert 0 < flushed <= len(kept) < 3999 and kept == [float(i) for i in range(len(kept))]
+    assert {t.topic: t.count for t in info.topics}["/sim/state"] == len(kept)

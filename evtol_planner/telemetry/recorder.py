@@ -5,12 +5,15 @@ While recording, the file is ``<name>_0.mcap.part`` and there is no metadata.yam
 interrupted recording never looks complete; a clean stop (SIGINT/SIGTERM) writes the summary
 and index, renames it to ``<name>_0.mcap`` and writes rosbag2's metadata.yaml. Chunks are
 flushed every FLUSH_PERIOD_S, so after a SIGKILL ``evtol-planner recover`` (bag.recover) gets
-back everything but the last fraction of a second."""
+back everything but the last fraction of a second. When the file cannot grow (a full disk) the
+recorder says once what is kept, stops writing and leaves the .part file recoverable up to the
+last flush; it warns at start when less than LOW_SPACE_BYTES are free."""
 from __future__ import annotations
 
 import datetime as dt
 import os
 import re
+import shutil
 import signal
 import sys
 import threading
@@ -30,6 +33,7 @@ TOPICS = [
 ]
 ACTION_PARTS = {"Goal": 0, "Result": 1, "Feedback": 2}
 FLUSH_PERIOD_S = 0.5     # at most this much data is lost when the recorder is SIGKILLed
+LOW_SPACE_BYTES = 100e6  # a warning at start below this much free space
 DRAIN_MAX = 1000         # messages of one topic written per executor turn (ros_main.take_queued)
 RECORDER_NODE_NAME = "recorder"
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
@@ -169,6 +173,9 @@ class McapBagWriter:
         self.first_ns = self.last_ns = None
         self._sequence = 0
         self.closed = False
+        self.failed = None            # why writing stopped (a full disk, a file-size limit), or None
+        self.flushed = 0              # messages in the file up to the last flush: what recover keeps
+        self.dropped = 0              # messages received after writing failed
 
     def add_topic(self, topic, type_name, schema_text=None):
         schema_id = self._writer.register_schema(name=type_name, encoding="ros2msg",
@@ -177,13 +184,28 @@ class McapBagWriter:
                                                              metadata={"offered_qos_profiles": ""})
         self.counts[topic], self.types[topic] = 0, type_name
 
+    def _stopped_writing(self, exc: OSError):
+        """The file cannot grow (ENOSPC, EFBIG, EIO): stop writing, say once what is kept. The
+        .part file stays as it is, recoverable up to the last flush."""
+        self.failed = exc.strerror or str(exc)
+        print(f"[recorder] error: writing {self.folder} failed ({self.failed}); at least the {self.flushed} messages "
+              f"up to the last flush are kept: `evtol-planner recover {self.folder}` restores them; recording goes "
+              "on without writing", file=sys.stderr, flush=True)
+
     def write(self, topic, data: bytes, log_time_ns: int, publish_time_ns: int = None):
         with self._lock:
             if self.closed:
                 return
+            if self.failed:
+                self.dropped += 1
+                return
             self._sequence += 1
-            self._writer.add_message(channel_id=self.channels[topic], log_time=log_time_ns, data=bytes(data),
-                                     publish_time=publish_time_ns or log_time_ns, sequence=self._sequence)
+            try:
+                self._writer.add_message(channel_id=self.channels[topic], log_time=log_time_ns, data=bytes(data),
+                                         publish_time=publish_time_ns or log_time_ns, sequence=self._sequence)
+            except OSError as exc:
+                self._stopped_writing(exc)
+                return
             self.counts[topic] += 1
             self.first_ns = log_time_ns if self.first_ns is None else min(self.first_ns, log_time_ns)
             self.last_ns = log_time_ns if self.last_ns is None else max(self.last_ns, log_time_ns)
@@ -192,14 +214,29 @@ class McapBagWriter:
         """Ends the chunk in progress and hands it to the OS: after a SIGKILL everything up to
         the last flush is recoverable (bag.recover)."""
         with self._lock:
-            if not self.closed:
+            if self.closed or self.failed:
+                return
+            try:
                 self._writer.flush()
+                self._fh.flush()
+            except OSError as exc:
+                self._stopped_writing(exc)
+                return
+            self.flushed = sum(self.counts.values())
 
     def close(self):
+        """Finishes the file (summary, index), renames it and writes metadata.yaml; after a write
+        failure it only closes the .part file, which stays recoverable."""
         with self._lock:
             if self.closed:
                 return
             self.closed = True
+            if self.failed:
+                try:
+                    self._fh.close()
+                except OSError:
+                    pass            # the unwritten tail is what the failure already lost
+                return
             self._writer.finish()
             self._fh.flush()
             os.fsync(self._fh.fileno())
@@ -241,6 +278,9 @@ def main(argv=None):
         return 2
     folder = Path(argv[0]) if argv else new_recording_dir("recordings", "recording")
     folder.mkdir(parents=True, exist_ok=True)
+    free = shutil.disk_usage(folder).free
+    if free < LOW_SPACE_BYTES:
+        print(f"[recorder] warning: only {free / 1e6:.0f} MB free in {folder}", file=sys.stderr, flush=True)
     bag = McapBagWriter(folder, argv[1] if len(argv) > 1 else None)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -274,11 +314,19 @@ def main(argv=None):
     except ExternalShutdownException:
         pass
     finally:
-        bag.close()
+        try:
+            bag.close()
+        except OSError as exc:          # the footer or metadata.yaml did not fit either
+            bag.failed = bag.failed or exc.strerror or str(exc)
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-        print(f"[recorder] {sum(bag.counts.values())} messages → {bag.final_path}", flush=True)
+        if bag.failed:
+            print(f"[recorder] stopped writing ({bag.failed}): at least {bag.flushed} messages recoverable in {bag.part_path} "
+                  f"(`evtol-planner recover {bag.folder}`), {bag.dropped} received after that not written", flush=True)
+        else:
+            print(f"[recorder] {sum(bag.counts.values())} messages → {bag.final_path}", flush=True)
+    return 1 if bag.failed else 0
 
 
 if __name__ == "__main__":
