@@ -87,6 +87,9 @@ MUTANTS = {
     "no-tip-loss-hover": ("evtol_planner/model/bem.py", "    if tip_loss:\n        f_tip", "    if False:\n        f_tip",
                           "Prandtl tip loss disabled (against Leishman's BEMT)",
                           ["tests/test_bem.py::test_hover_against_leishman_bemt"]),
+    "write-failure-crash": ("evtol_planner/telemetry/recorder.py", "        self.failed = exc.strerror or str(exc)\n",
+                            "        raise exc\n", "a write error on a full disk is not handled",
+                            ["tests/test_recording.py::test_a_file_that_cannot_grow_keeps_what_was_flushed_without_a_traceback"]),
 }
 
 
