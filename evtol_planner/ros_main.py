@@ -2,6 +2,8 @@
 message (exit 2) rather than a traceback."""
 from __future__ import annotations
 
+import os
+
 import rclpy
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -18,6 +20,10 @@ def run_node(make_node, program: str, threads: int = 1, args=None):
     node = None
     try:
         node = make_node()
+        # who can reach this node: anyone in its domain within the discovery range (docs/ros.md)
+        node.get_logger().info(
+            f"ROS domain {os.environ.get('ROS_DOMAIN_ID') or '0 (default)'}, discovery range "
+            f"{os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'SUBNET (default)'}")
         executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()

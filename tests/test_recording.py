@@ -84,6 +84,8 @@ def test_nothing_lost_at_200_hz_and_clean_stop(node, tmp_path):
     counts = {t.topic: t.count for t in info.topics}
     assert counts["/sim/state"] == sent
     assert (folder / "metadata.yaml").exists() and not list(folder.glob("*.part"))
+    assert {p.name: oct(p.stat().st_mode & 0o777) for p in folder.iterdir()} == {
+        "rec_0.mcap": "0o644", "metadata.yaml": "0o644"}
     # independent reader: rosbags deserializes every message, the sequence is intact
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore

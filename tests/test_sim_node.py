@@ -66,6 +66,16 @@ def _hover(value=100.0):
     return RotorSpeedSetpoint(lift_front_rad_s=value, lift_rear_rad_s=value, cruise_rad_s=50.0, plan_time_s=-1.0)
 
 
+def test_the_node_logs_its_domain_and_discovery_range(peer):
+    """docs/ros.md: a node says at start who can reach it."""
+    _, _, _, _, tmp_path = peer
+    line = f"ROS domain {os.environ['ROS_DOMAIN_ID']}, discovery range LOCALHOST"
+    end = time.monotonic() + 10                 # logged once the node is built, after it subscribed
+    while time.monotonic() < end and line not in (tmp_path / "sim.log").read_text():
+        time.sleep(0.05)
+    assert line in (tmp_path / "sim.log").read_text(), (tmp_path / "sim.log").read_text()[-2000:]
+
+
 def test_bad_setpoints_are_rejected_reported_and_never_flown(peer):
     from evtol_msgs.msg import RotorSpeedSetpoint
     node, pub, got, sim, _ = peer

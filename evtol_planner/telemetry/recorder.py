@@ -166,6 +166,7 @@ class McapBagWriter:
         self.final_path = self.folder / f"{self.name}_0.mcap"
         self.part_path = self.final_path.with_suffix(".mcap.part")
         self._fh = open(self.part_path, "wb")
+        os.chmod(self.part_path, 0o644)     # a recording is for everyone to read, whatever the umask
         self._writer = Writer(self._fh, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library="evtol-transition recorder")
         self._lock = threading.Lock()
