@@ -294,3 +294,61 @@ def test_a_file_that_cannot_grow_keeps_what_was_flushed_without_a_traceback(node
     print(f"kept {len(kept)} of 3999 (flushed {flushed})")
     assert 0 < flushed <= len(kept) < 3999 and kept == [float(i) for i in range(len(kept))]
     assert {t.topic: t.count for t in info.topics}["/sim/state"] == len(kept)
+
+
+def test_bags_keep_their_qos_and_type_hashes_and_replay_with_them(node, tmp_path):
+    """The recorder stores each topic's offered QoS and type hash as rosbag2 Jazzy does (channel
+    metadata and metadata.yaml version 9, read back by rosbags, an independent reader) and the
+    rosbag2 metadata record; replay republishes with the recorded QoS, so a subscriber that
+    joins late still gets the transient-local plan."""
+    import rclpy
+    import yaml
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2.metadata import QosDurability, QosReliability
+    from rosbags.typesys import Stores, get_typestore
+    from evtol_msgs.msg import TransitionPlan
+
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+    plan_pub = node.create_publisher(TransitionPlan, "/planner/plan", latched)
+    folder = tmp_path / "qos"
+    proc = _start_recorder(folder)
+    end = time.monotonic() + 30
+    while plan_pub.get_subscription_count() < 1 and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    plan_pub.publish(TransitionPlan(status="Solve_Succeeded", energy_j=1.4e7))
+    _publish_states(node, 300, 100.0)
+    stop(proc, signal.SIGINT)
+    meta = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    entries = {e["topic_metadata"]["name"]: e["topic_metadata"] for e in meta["topics_with_message_count"]}
+    assert entries["/planner/plan"]["offered_qos_profiles"][0]["durability"] == "transient_local"
+    assert entries["/planner/plan"]["type_description_hash"].startswith("RIHS01_")
+    with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        qos = {c.topic: c.ext.offered_qos_profiles[0] for c in reader.connections if c.ext.offered_qos_profiles}
+    assert qos["/planner/plan"].durability == QosDurability.TRANSIENT_LOCAL
+    assert qos["/sim/state"].durability == QosDurability.VOLATILE
+    assert qos["/sim/state"].reliability == QosReliability.RELIABLE
+    from mcap.reader import make_reader
+    with open(find_mcap(folder), "rb") as fh:
+        records = list(make_reader(fh).iter_metadata())
+    assert [r.name for r in records] == ["rosbag2"] and "topics_with_message_count" in records[0].metadata["serialized_metadata"]
+    # replay; a transient-local subscriber created after the plan went out still gets it
+    node.destroy_publisher(plan_pub)
+    player = subprocess.Popen([str(BIN / "evtol-planner"), "replay", str(folder), "--rate", "0.5"],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        end = time.monotonic() + 30
+        while time.monotonic() < end and not node.get_publishers_info_by_topic("/planner/plan"):
+            rclpy.spin_once(node, timeout_sec=0.05)
+        offered = node.get_publishers_info_by_topic("/planner/plan")
+        assert offered and offered[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        for _ in range(40):                                  # 2 s: the plan has long been published
+            rclpy.spin_once(node, timeout_sec=0.05)
+        got = []
+        node.create_subscription(TransitionPlan, "/planner/plan", got.append, latched)
+        end = time.monotonic() + 10
+        while time.monotonic() < end and not got:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        assert got and got[0].energy_j == 1.4e7
+    finally:
+        stop(player, signal.SIGINT)

@@ -46,6 +46,18 @@ class TopicInfo:
     topic: str
     type_name: str
     count: int
+    offered_qos: list = None          # its publishers' QoS as recorded (rosbag2 version-9 dicts)
+    type_hash: str = ""
+
+
+def _channel_qos(channel) -> list:
+    import yaml
+
+    text = (channel.metadata or {}).get("offered_qos_profiles", "")
+    try:
+        return list(yaml.safe_load(text) or []) if text else []
+    except yaml.YAMLError:
+        return []
 
 
 @dataclass
@@ -76,7 +88,8 @@ def recording_info(path) -> RecordingInfo:
     if summary is None or summary.statistics is None:
         raise RecordingError(f"{mcap_path}: the MCAP has no summary (truncated?); try 'evtol-planner recover'")
     stats = summary.statistics
-    topics = [TopicInfo(ch.topic, summary.schemas[ch.schema_id].name, stats.channel_message_counts.get(cid, 0))
+    topics = [TopicInfo(ch.topic, summary.schemas[ch.schema_id].name, stats.channel_message_counts.get(cid, 0),
+                        _channel_qos(ch), (ch.metadata or {}).get("topic_type_hash", ""))
               for cid, ch in sorted(summary.channels.items())]
     return RecordingInfo(mcap_path, topics, stats.message_start_time, stats.message_end_time)
 
@@ -134,7 +147,9 @@ def recover(folder) -> RecordingInfo:
         pass    # the cut-off tail: everything before it has been read
     original = part.with_name(part.name.replace(".mcap.part", ".mcap.interrupted"))
     part.rename(original)
-    bag = McapBagWriter(folder, name)
+    by_topic = {ch.topic: ch for ch in channels.values()}
+    bag = McapBagWriter(folder, name, describe=lambda topic: (_channel_qos(by_topic[topic]),
+                                                              (by_topic[topic].metadata or {}).get("topic_type_hash", "")))
     try:
         for cid, ch in channels.items():
             schema = schemas[ch.schema_id]

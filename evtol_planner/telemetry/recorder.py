@@ -121,44 +121,28 @@ def ros2msg_schema(type_name: str) -> str:
     return "\n".join(out) + "\n"
 
 
-METADATA = """rosbag2_bagfile_information:
-  version: 9
-  storage_identifier: mcap
-  duration:
-    nanoseconds: {duration}
-  starting_time:
-    nanoseconds_since_epoch: {start}
-  message_count: {count}
-  topics_with_message_count:
-{topics}
-  compression_format: ""
-  compression_mode: ""
-  relative_file_paths:
-    - {file}
-  files:
-    - path: {file}
-      starting_time:
-        nanoseconds_since_epoch: {start}
-      duration:
-        nanoseconds: {duration}
-      message_count: {count}
-  custom_data: ~
-  ros_distro: jazzy
-"""
+def offered_qos_profiles(endpoints) -> list:
+    """The QoS its publishers offer on a topic, as rosbag2 Jazzy stores them (metadata version
+    9: policies by name, durations as sec/nsec), from ``Node.get_publishers_info_by_topic``."""
+    def duration(d):
+        return {"sec": d.nanoseconds // 1_000_000_000, "nsec": d.nanoseconds % 1_000_000_000}
+    return [{"history": q.history.short_key, "depth": q.depth, "reliability": q.reliability.short_key,
+             "durability": q.durability.short_key, "deadline": duration(q.deadline), "lifespan": duration(q.lifespan),
+             "liveliness": q.liveliness.short_key, "liveliness_lease_duration": duration(q.liveliness_lease_duration),
+             "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
+            for q in (e.qos_profile for e in endpoints)]
 
-TOPIC_ENTRY = """    - topic_metadata:
-        name: {name}
-        type: {type}
-        serialization_format: cdr
-        offered_qos_profiles: []
-        type_description_hash: ""
-      message_count: {count}"""
+
+def _no_description(topic):
+    return [], ""
 
 
 class McapBagWriter:
-    """Thread-safe writer of one rosbag2-style MCAP bag (no ROS imports)."""
+    """Thread-safe writer of one rosbag2-style MCAP bag (no ROS imports). ``describe(topic)`` →
+    (offered QoS profiles, type hash) of a topic, asked when its first message arrives (its
+    publishers are known then); they go into the channel's metadata and metadata.yaml."""
 
-    def __init__(self, folder, name=None):
+    def __init__(self, folder, name=None, describe=_no_description):
         from mcap.writer import CompressionType, Writer
 
         self.folder = Path(folder)
@@ -170,7 +154,9 @@ class McapBagWriter:
         self._writer = Writer(self._fh, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library="evtol-transition recorder")
         self._lock = threading.Lock()
-        self.channels, self.counts, self.types = {}, {}, {}
+        self.channels, self.counts, self.types, self.schemas = {}, {}, {}, {}
+        self.qos, self.hashes = {}, {}
+        self._describe = describe
         self.first_ns = self.last_ns = None
         self._sequence = 0
         self.closed = False
@@ -179,11 +165,22 @@ class McapBagWriter:
         self.dropped = 0              # messages received after writing failed
 
     def add_topic(self, topic, type_name, schema_text=None):
-        schema_id = self._writer.register_schema(name=type_name, encoding="ros2msg",
-                                                 data=(schema_text or ros2msg_schema(type_name)).encode())
-        self.channels[topic] = self._writer.register_channel(topic=topic, message_encoding="cdr", schema_id=schema_id,
-                                                             metadata={"offered_qos_profiles": ""})
+        """Registers the topic's schema; its channel follows with its first message."""
+        self.schemas[topic] = self._writer.register_schema(name=type_name, encoding="ros2msg",
+                                                           data=(schema_text or ros2msg_schema(type_name)).encode())
         self.counts[topic], self.types[topic] = 0, type_name
+        self.qos[topic], self.hashes[topic] = [], ""
+
+    def _channel(self, topic):
+        if topic not in self.channels:
+            import yaml
+
+            self.qos[topic], self.hashes[topic] = self._describe(topic)
+            self.channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="cdr", schema_id=self.schemas[topic],
+                metadata={"offered_qos_profiles": yaml.safe_dump(self.qos[topic], sort_keys=False) if self.qos[topic]
+                          else "", "topic_type_hash": self.hashes[topic]})
+        return self.channels[topic]
 
     def _stopped_writing(self, exc: OSError):
         """The file cannot grow (ENOSPC, EFBIG, EIO): stop writing, say once what is kept. The
@@ -202,7 +199,7 @@ class McapBagWriter:
                 return
             self._sequence += 1
             try:
-                self._writer.add_message(channel_id=self.channels[topic], log_time=log_time_ns, data=bytes(data),
+                self._writer.add_message(channel_id=self._channel(topic), log_time=log_time_ns, data=bytes(data),
                                          publish_time=publish_time_ns or log_time_ns, sequence=self._sequence)
             except OSError as exc:
                 self._stopped_writing(exc)
@@ -238,16 +235,34 @@ class McapBagWriter:
                 except OSError:
                     pass            # the unwritten tail is what the failure already lost
                 return
+            import yaml
+
+            information = self.bag_information()
+            # rosbag2's own copy of its metadata inside the MCAP (the storage plugin's "rosbag2" record)
+            self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(information, sort_keys=False)})
             self._writer.finish()
             self._fh.flush()
             os.fsync(self._fh.fileno())
             self._fh.close()
             os.replace(self.part_path, self.final_path)
-            start = self.first_ns or 0
-            topics = "\n".join(TOPIC_ENTRY.format(name=t, type=self.types[t], count=c) for t, c in self.counts.items())
-            text = METADATA.format(duration=(self.last_ns or start) - start, start=start, count=sum(self.counts.values()),
-                                   topics=topics, file=self.final_path.name)
-            atomic_write_text(self.folder / "metadata.yaml", text)
+            atomic_write_text(self.folder / "metadata.yaml",
+                              yaml.safe_dump({"rosbag2_bagfile_information": information}, sort_keys=False))
+
+    def bag_information(self) -> dict:
+        """rosbag2's BagMetadata (version 9, Jazzy), as in its metadata.yaml."""
+        start = self.first_ns or 0
+        duration = {"nanoseconds": (self.last_ns or start) - start}
+        count = sum(self.counts.values())
+        return {"version": 9, "storage_identifier": "mcap", "duration": duration,
+                "starting_time": {"nanoseconds_since_epoch": start}, "message_count": count,
+                "topics_with_message_count": [
+                    {"topic_metadata": {"name": t, "type": self.types[t], "serialization_format": "cdr",
+                                        "offered_qos_profiles": self.qos[t], "type_description_hash": self.hashes[t]},
+                     "message_count": c} for t, c in self.counts.items()],
+                "compression_format": "", "compression_mode": "", "relative_file_paths": [self.final_path.name],
+                "files": [{"path": self.final_path.name, "starting_time": {"nanoseconds_since_epoch": start},
+                           "duration": duration, "message_count": count}],
+                "custom_data": None, "ros_distro": "jazzy"}
 
 
 def message_class(type_name: str):
@@ -282,12 +297,20 @@ def main(argv=None):
     free = shutil.disk_usage(folder).free
     if free < LOW_SPACE_BYTES:
         print(f"[recorder] warning: only {free / 1e6:.0f} MB free in {folder}", file=sys.stderr, flush=True)
-    bag = McapBagWriter(folder, argv[1] if len(argv) > 1 else None)
+    node_ref = {}
+
+    def describe(topic):
+        """Its publishers' QoS and type hash, from the ROS graph."""
+        endpoints = node_ref["node"].get_publishers_info_by_topic(topic)
+        return offered_qos_profiles(endpoints), (str(endpoints[0].topic_type_hash) if endpoints else "")
+
+    bag = McapBagWriter(folder, argv[1] if len(argv) > 1 else None, describe=describe)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     rclpy.init(args=full, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = Node(RECORDER_NODE_NAME)
+    node_ref["node"] = node
     subscriptions = {}
     for topic, type_name in TOPICS:
         msg_type = message_class(type_name)

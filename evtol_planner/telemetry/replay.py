@@ -8,13 +8,28 @@ from .bag import RecordingError, iter_messages, recording_info
 from .recorder import message_class
 
 
+def replay_qos(offered: list, topic: str = ""):
+    """The QoS to republish a topic with: what its recorded publishers offered (as rosbag2 play
+    does: reliable and transient-local only if every publisher offered it; a transient-local
+    topic keeps the largest depth offered, at least 1). A recording without QoS records:
+    reliable, and transient-local for the planner's latched plan."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    offered = offered or []
+    reliable = all(q.get("reliability") == "reliable" for q in offered)
+    latched = (all(q.get("durability") == "transient_local" for q in offered) if offered
+               else topic == "/planner/plan")
+    depth = max([int(q.get("depth") or 0) for q in offered] + [1]) if latched else 1000
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
 def replay(path, rate=1.0, topics=None, loop=False, start_offset_s=0.0, on_message=None,
            wait_for_subscribers_s=3.0) -> int:
     """Publishes until the end (or forever with ``loop``); returns the number of messages sent.
     Starts once some subscriber has matched (at most ``wait_for_subscribers_s``): DDS discovery
     takes a moment, and messages sent before it would be lost for a volatile subscriber."""
     import rclpy
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     if not rate > 0:
         raise RecordingError(f"field 'rate' = {rate!r} is outside the allowed range (0, inf)")
@@ -31,10 +46,7 @@ def replay(path, rate=1.0, topics=None, loop=False, start_offset_s=0.0, on_messa
     try:
         publishers = {}
         for t in wanted:
-            latched = t.topic == "/planner/plan"
-            qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-            publishers[t.topic] = node.create_publisher(message_class(t.type_name), t.topic, qos)
+            publishers[t.topic] = node.create_publisher(message_class(t.type_name), t.topic, replay_qos(t.offered_qos, t.topic))
         end = time.monotonic() + wait_for_subscribers_s
         while time.monotonic() < end and not any(p.get_subscription_count() for p in publishers.values()):
             time.sleep(0.05)
