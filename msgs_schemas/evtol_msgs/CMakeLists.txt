@@ -11,7 +11,6 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AircraftState.msg"
   "msg/RotorTelemetry.msg"
   "msg/TransitionPlan.msg"
-  "msg/PlanRequest.msg"
   "srv/PlanTransition.srv"
   "action/PlanTransition.action"
   DEPENDENCIES std_msgs builtin_interfaces
