@@ -36,9 +36,12 @@ LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, relia
 class PlannerNode(Node):
     def __init__(self):
         super().__init__("planner")
-        self.declare_parameter("config", "", ParameterDescriptor(description="aircraft YAML ('' = default)"))
+        # read at start (read-only: a later change is refused, not silently ignored); the others
+        # are read for every request
+        self.declare_parameter("config", "", ParameterDescriptor(description="aircraft YAML ('' = default)", read_only=True))
         self.declare_parameter("setpoint_rate_hz", 50.0, ParameterDescriptor(
-            description="setpoint stream rate", floating_point_range=[FloatingPointRange(from_value=1.0, to_value=1000.0)]))
+            description="setpoint stream rate", read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=1000.0)]))
         self.declare_parameter("real_time_factor", 1.0, ParameterDescriptor(
             description="plan seconds per wall second when executing",
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1000.0)]))

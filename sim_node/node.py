@@ -22,13 +22,16 @@ SETPOINT_DRAIN_MAX = 200    # setpoints taken per callback (~6 ms): a burst neve
 
 
 def _range(lo, hi, text):
-    return ParameterDescriptor(description=text, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
+    """Every sim parameter is read once, at start: read-only, so a later change is refused
+    instead of silently ignored."""
+    return ParameterDescriptor(description=text, read_only=True,
+                               floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
 
 
 class SimNode(Node):
     def __init__(self):
         super().__init__("sim")
-        self.declare_parameter("config", "", ParameterDescriptor(description="aircraft YAML ('' = default)"))
+        self.declare_parameter("config", "", ParameterDescriptor(description="aircraft YAML ('' = default)", read_only=True))
         self.declare_parameter("physics_rate_hz", 200.0, _range(1.0, 2000.0, "fixed RK4 step rate"))
         self.declare_parameter("publish_rate_hz", 0.0, _range(0.0, 2000.0, "state publish rate (0 = every step)"))
         self.declare_parameter("real_time_factor", 1.0, _range(0.01, 1000.0, "sim seconds per wall second"))

@@ -76,6 +76,23 @@ def test_the_node_logs_its_domain_and_discovery_range(peer):
     assert line in (tmp_path / "sim.log").read_text(), (tmp_path / "sim.log").read_text()[-2000:]
 
 
+def test_parameters_read_at_start_are_read_only(peer):
+    """A change of a parameter the sim reads only at start (its physics rate) is refused with a
+    reason, not silently ignored; the value stays as it was."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    node, _, _, _, _ = peer
+    client = AsyncParameterClient(node, "sim")
+    assert client.wait_for_services(timeout_sec=10)
+    future = client.set_parameters([Parameter("physics_rate_hz", Parameter.Type.DOUBLE, 100.0)])
+    assert _spin_for(node, 10, future.done)
+    result = future.result().results[0]
+    assert not result.successful and "read-only" in result.reason.lower().replace("read only", "read-only")
+    got = client.get_parameters(["physics_rate_hz"])
+    assert _spin_for(node, 10, got.done)
+    assert got.result().values[0].double_value == 200.0
+
+
 def test_bad_setpoints_are_rejected_reported_and_never_flown(peer):
     from evtol_msgs.msg import RotorSpeedSetpoint
     node, pub, got, sim, _ = peer
