@@ -54,8 +54,6 @@ def plan_from_solution(solution, aircraft) -> dict:
     }
 
 
-
-
 def write_csv(plan: dict, path):
     header = ["time_s", *STATE_NAMES, *[f"{g}_rad_s" for g in ROTOR_GROUPS], *[f"{g}_power_w" for g in ROTOR_GROUPS],
               "alpha_rad", "lift_n"]

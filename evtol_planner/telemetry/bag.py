@@ -50,14 +50,17 @@ class TopicInfo:
     type_hash: str = ""
 
 
-def _channel_qos(channel) -> list:
+def _channel_description(channel) -> tuple:
+    """(offered QoS profiles, type hash) from a channel's metadata, as the recorder writes them."""
     import yaml
 
-    text = (channel.metadata or {}).get("offered_qos_profiles", "")
+    metadata = channel.metadata or {}
+    text = metadata.get("offered_qos_profiles", "")
     try:
-        return list(yaml.safe_load(text) or []) if text else []
+        qos = list(yaml.safe_load(text) or []) if text else []
     except yaml.YAMLError:
-        return []
+        qos = []
+    return qos, metadata.get("topic_type_hash", "")
 
 
 @dataclass
@@ -89,7 +92,7 @@ def recording_info(path) -> RecordingInfo:
         raise RecordingError(f"{mcap_path}: the MCAP has no summary (truncated?); try 'evtol-planner recover'")
     stats = summary.statistics
     topics = [TopicInfo(ch.topic, summary.schemas[ch.schema_id].name, stats.channel_message_counts.get(cid, 0),
-                        _channel_qos(ch), (ch.metadata or {}).get("topic_type_hash", ""))
+                        *_channel_description(ch))
               for cid, ch in sorted(summary.channels.items())]
     return RecordingInfo(mcap_path, topics, stats.message_start_time, stats.message_end_time)
 
@@ -148,8 +151,7 @@ def recover(folder) -> RecordingInfo:
     original = part.with_name(part.name.replace(".mcap.part", ".mcap.interrupted"))
     part.rename(original)
     by_topic = {ch.topic: ch for ch in channels.values()}
-    bag = McapBagWriter(folder, name, describe=lambda topic: (_channel_qos(by_topic[topic]),
-                                                              (by_topic[topic].metadata or {}).get("topic_type_hash", "")))
+    bag = McapBagWriter(folder, name, describe=lambda topic: _channel_description(by_topic[topic]))
     try:
         for cid, ch in channels.items():
             schema = schemas[ch.schema_id]
