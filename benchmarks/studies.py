@@ -1,9 +1,13 @@
 """Wall time of the studies: serial (one process) vs parallel (process pool, all cores), in one run.
 
     .venv/bin/python benchmarks/studies.py [--study refinement|disk-loading|both] [--skip-serial]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies.py --study robustness [--scenarios 200] [--out PREFIX]
 
-Targets (issue 4, this 2-core machine): refinement (11 solves) ≤ 60 s, disk-loading (30 solves)
-≤ 90 s. Prints each sweep's wall time, the ratio serial/parallel and the study's own result.
+Targets (this 2-core machine): refinement (11 solves) ≤ 60 s, disk-loading (30 solves) ≤ 90 s,
+robustness 100 scenarios ≤ 15 min on the pool. Prints each sweep's wall time, the ratio
+serial/parallel and the study's own result. The robustness study is timed on the pool only:
+its serial baseline is the sum of the scenarios' own wall times in the same run (the ratio is
+the pool's speed-up); with --out it keeps PREFIX.json and PREFIX.png.
 """
 from __future__ import annotations
 
@@ -28,12 +32,43 @@ def timed(study, workers, setup):
     return wall, records
 
 
+def robustness(scenarios, out):
+    import json
+
+    from evtol_planner import robustness as R
+    from evtol_planner.sweep import independent_chains, run_sweep
+    workers = os.cpu_count()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(out + ".json") if out else Path(tmp) / "r.json"
+        t0 = time.perf_counter()
+        records = run_sweep(R.robustness_tasks(scenarios, 0), out_path=path, workers=workers,
+                            summary_fn=R.robustness_summary, study="robustness", chains=independent_chains,
+                            seed=dict(R.STILL_AIR, config=None), point_fn=R.fly_scenario,
+                            parameters=R.study_parameters(scenarios, 0))
+        wall = time.perf_counter() - t0
+        saved = json.loads(path.read_text())
+    if out:
+        R.plot_robustness(records, out + ".png", saved.get("seed"))
+    serial = sum(r.get("wall_s", 0.0) for r in records) + saved.get("seed", {}).get("wall_s", 0.0)
+    per100 = wall * 100 / scenarios
+    print(f"robustness: {scenarios} scenarios + still air on the pool ({workers} processes) {wall:.0f} s "
+          f"= {per100 / 60:.1f} min per 100 (target 15 min: {per100 / 900:.2f}×); "
+          f"serial-equivalent {serial:.0f} s, speed-up {serial / wall:.2f}; "
+          f"mean scenario {serial / (scenarios + 1):.1f} s (both modes)")
+    for line in R.format_summary(saved["summary"]):
+        print(line)
+
+
 def main():
     from evtol_planner import studies as S
     ap = argparse.ArgumentParser()
-    ap.add_argument("--study", default="both", choices=["refinement", "disk-loading", "both"])
+    ap.add_argument("--study", default="both", choices=["refinement", "disk-loading", "both", "robustness"])
     ap.add_argument("--skip-serial", action="store_true")
+    ap.add_argument("--scenarios", type=int, default=200)
+    ap.add_argument("--out", help="robustness: keep PREFIX.json and PREFIX.png")
     args = ap.parse_args()
+    if args.study == "robustness":
+        return robustness(args.scenarios, args.out)
     studies = ["refinement", "disk-loading"] if args.study == "both" else [args.study]
     for study in studies:
         setup = S.study_setup(study)

@@ -175,9 +175,33 @@ def cmd_replay(args):
     return 0
 
 
+def cmd_robustness(args):
+    from . import robustness as R
+    from .sweep import StudyError, independent_chains, run_sweep
+
+    if args.resume and args.seed is None:
+        raise StudyError("--resume needs the --seed of the run it resumes (the scenarios are drawn from it)")
+    seed = 0 if args.seed is None else args.seed
+    tasks = R.robustness_tasks(args.scenarios, seed, args.config)
+    out = args.json or "recordings/study_robustness.json"
+    records = run_sweep(tasks, out_path=out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                        summary_fn=R.robustness_summary, study="robustness", chains=independent_chains,
+                        seed=dict(R.STILL_AIR, config=args.config), point_fn=R.fly_scenario,
+                        parameters=R.study_parameters(args.scenarios, seed, args.config))
+    saved = json.loads(Path(out).read_text())
+    for line in R.format_summary(saved["summary"]):
+        print(line)
+    if args.plot:
+        R.plot_robustness(records, args.plot, saved.get("seed"))
+    print(f"results: {out}")
+    return 0 if all(r.get("success") for r in records) else 3
+
+
 def cmd_study(args):
     from . import studies as S
 
+    if args.kind == "robustness":
+        return cmd_robustness(args)
     if not (math.isfinite(args.point_time_limit) and args.point_time_limit >= 0):
         from .request import RequestError
         raise RequestError("--point-time-limit", args.point_time_limit,
@@ -281,8 +305,11 @@ def build_parser():
     y.add_argument("--wait-for-subscribers", type=float, default=3.0, metavar="S",
                    help="start once a subscriber matched, waiting at most S seconds (0: start at once)")
     y.set_defaults(func=cmd_replay)
-    w = sub.add_parser("study", help="spline refinement (Fig 5) or disk-loading sensitivity (Fig 6) sweeps")
-    w.add_argument("kind", choices=["refinement", "disk-loading"])
+    w = sub.add_parser("study", help="spline refinement (Fig 5), disk-loading sensitivity (Fig 6), or the "
+                                     "closed- and open-loop robustness Monte Carlo")
+    w.add_argument("kind", choices=["refinement", "disk-loading", "robustness"])
+    w.add_argument("--scenarios", type=int, default=100, metavar="N", help="robustness: seeded scenarios")
+    w.add_argument("--seed", type=int, metavar="S", help="robustness: the study seed (default 0; needed to resume)")
     w.add_argument("--control-points", type=int, nargs="+", default=list(range(4, 25, 2)))
     w.add_argument("--config"), w.add_argument("--intervals", type=int, default=0)
     w.add_argument("--json"), w.add_argument("--plot")
@@ -301,10 +328,11 @@ def main(argv=None):
     from .config import ConfigError
     from .plan import PlanFileError
     from .request import RequestError
+    from .sweep import StudyError
     from .telemetry.bag import RecordingError
     try:
         return args.func(args)
-    except (ConfigError, RequestError, PlanFileError, RecordingError, FileNotFoundError) as exc:
+    except (ConfigError, RequestError, PlanFileError, RecordingError, StudyError, FileNotFoundError) as exc:
         print(f"evtol-planner {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

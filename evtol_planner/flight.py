@@ -66,6 +66,7 @@ def fly(cache, request, solution, disturbance=None, config: GuidanceConfig = Gui
     sim = simulator or Simulator(ac, 1.0 / PHYSICS_RATE_HZ, request.altitude_m, disturbance=disturbance)
     if simulator is not None:
         sim.reset(disturbance)
+    fallbacks_before = sim.fallback_steps         # a reused simulator counts on
     guidance = Guidance(cache, request, solution, config)
     steps = int(round(PHYSICS_RATE_HZ / SETPOINT_RATE_HZ))
     period = steps / PHYSICS_RATE_HZ
@@ -106,8 +107,8 @@ def fly(cache, request, solution, disturbance=None, config: GuidanceConfig = Gui
             faults.append(f"sim refused a setpoint at {t:.2f} s: {exc}")
             break
         k += 1
-    if sim.fallback_steps:
-        faults.append(f"{sim.fallback_steps} sim steps fell back to the numeric BEM solve")
+    if sim.fallback_steps > fallbacks_before:
+        faults.append(f"{sim.fallback_steps - fallbacks_before} sim steps fell back to the numeric BEM solve")
     states = np.array(states)
     time_s = np.array(times)
     h0 = request.altitude_m

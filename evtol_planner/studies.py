@@ -17,14 +17,14 @@ Disk loading DL = m g / (π r²) of the varied rotor.
 """
 from __future__ import annotations
 
-import json
 import math
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from .sweep import StudyError, contiguous_chains, run_sweep  # noqa: F401  (the studies' sweep loop)
 
 METRIC = ("L2 norm over normalized time tau = t/T (1001 points) of the difference of the three "
           "rotor-speed profiles from the datum's (finest N), relative to the datum's L2 norm")
@@ -146,15 +146,8 @@ def _study_setup(kind, config, intervals, control_points):
 
 
 # ----------------------------------------------------------------------------------------------
-# running a sweep
+# continuation chains
 # ----------------------------------------------------------------------------------------------
-def contiguous_chains(tasks, workers):
-    """The tasks as ``workers`` contiguous chains (neighbours stay together)."""
-    n = max(1, min(workers, len(tasks)))
-    bounds = np.linspace(0, len(tasks), n + 1).astype(int)
-    return [tasks[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-
-
 def refinement_chains(tasks, seed_control_points=8):
     """Continuation in N from the seed (the default N): downwards one N at a time, upwards in
     two interleaved chains (N₀+2, N₀+6, … and N₀+4, N₀+8, …) so both cores refine."""
@@ -173,125 +166,6 @@ def disk_loading_chains(tasks, default_diameters_m: dict):
         chains.append(sorted((t for t in ours if t["diameter_m"] < d0), key=lambda t: -t["diameter_m"]))
         chains.append(sorted((t for t in ours if t["diameter_m"] >= d0), key=lambda t: t["diameter_m"]))
     return [c for c in chains if c]
-
-
-class _Inline:
-    """The executor interface run_sweep uses, in this process (one worker)."""
-
-    class _Done:
-        def __init__(self, value):
-            self._value = value
-
-        def result(self):
-            return self._value
-
-    def submit(self, fn, *args):
-        return self._Done(fn(*args))
-
-    @staticmethod
-    def wait(futures):
-        return set(futures)
-
-
-def run_sweep(tasks, out_path=None, workers=None, scheduler=None, resume=False, summary_fn=None,
-              progress=sys.stderr, study="", chains=None, seed=None):
-    """Solves every task; returns the records in task order.
-
-    Continuation: the ``seed`` task (default: the first chain's first task) is solved first,
-    cold; then the chains (``chains(todo)`` → lists of tasks, default ``contiguous_chains``
-    over the workers) run in parallel, each starting warm from the seed's optimum and each
-    point warm-started from the one before it. The same loop drives a local process pool
-    (``workers``, default all cores) and a Dask cluster (``scheduler`` address). Every record
-    is written to ``out_path`` (JSON, atomically replaced) as soon as its point finishes
-    (a seed that is not one of the tasks is kept under "seed"); with ``resume`` the tasks
-    recorded there as successful are skipped (the seed is solved again for its warm start)."""
-    from .io import atomic_write_text
-
-    done = {}
-    if resume and out_path and Path(out_path).exists():
-        try:
-            for r in json.loads(Path(out_path).read_text()).get("results", []):
-                if r.get("success"):
-                    done[r["key"]] = r
-        except (json.JSONDecodeError, OSError) as exc:
-            raise SystemExit(f"error: cannot resume from {out_path}: {exc}")
-    todo = [t for t in tasks if t["key"] not in done]
-    workers = workers or os.cpu_count() or 1
-    t0 = time.monotonic()
-    failures = 0
-
-    seed_record = {}
-
-    def write(final=False):
-        if out_path:
-            records = [done[t["key"]] for t in tasks if t["key"] in done]
-            payload = {"study": study, "complete": len(records) == len(tasks), "results": records}
-            if seed_record:
-                payload["seed"] = seed_record
-            # the summary once complete, and in the final file even when points are missing
-            if summary_fn is not None and (payload["complete"] or final):
-                payload["summary"] = summary_fn(records)
-            atomic_write_text(out_path, json.dumps(payload, indent=1))
-
-    def report(record):
-        n_done = len(done)
-        elapsed = time.monotonic() - t0
-        rate = (n_done - (len(tasks) - len(todo))) / elapsed if elapsed > 0 else 0
-        eta = (len(tasks) - n_done) / rate if rate > 0 else float("nan")
-        width = 30
-        bar = "#" * int(width * n_done / max(1, len(tasks)))
-        print(f"[{study}] [{bar:<{width}s}] {n_done}/{len(tasks)} done, {failures} failed, "
-              f"{elapsed:.0f} s, ETA {eta:.0f} s  ({record['key']}: {record['status']}, "
-              f"{record.get('iterations', 0)} it, {record.get('wall_s', 0.0):.1f} s)", file=progress, flush=True)
-
-    if scheduler is not None:
-        import distributed
-        client = distributed.Client(scheduler)
-        n_workers = max(1, len(client.scheduler_info()["workers"]))
-        submit = lambda *a: client.submit(*a, pure=False)
-        wait = lambda fs: distributed.wait(fs, return_when="FIRST_COMPLETED").done
-        close = client.close
-    elif workers > 1 and len(todo) > 1:
-        import concurrent.futures as cf
-        n_workers = workers
-        pool = cf.ProcessPoolExecutor(max_workers=workers)
-        submit, close = pool.submit, pool.shutdown
-        wait = lambda fs: cf.wait(fs, return_when=cf.FIRST_COMPLETED).done
-    else:
-        n_workers = 1
-        inline = _Inline()
-        submit, wait, close = inline.submit, inline.wait, (lambda: None)
-    task_keys = {t["key"] for t in tasks}
-    if not todo:
-        seed = None              # resumed with every point on file: nothing to solve
-    if seed is None and todo:
-        seed = (chains(todo) if chains else contiguous_chains(todo, n_workers))[0][0]
-    rest = [t for t in todo if seed is None or t["key"] != seed["key"]]
-    chain_list = [c for c in (chains(rest) if chains else contiguous_chains(rest, n_workers)) if c]
-    try:
-        # the seed alone, cold; every chain then starts warm from its optimum (a cold solve
-        # costs several warm ones)
-        pending = {submit(solve_point, seed, None): (None, -1)} if seed else {}
-        while pending:
-            for future in wait(list(pending)):
-                chain, i = pending.pop(future)
-                record, warm = future.result()
-                if chain is None and record["key"] not in task_keys:
-                    seed_record.update(record)
-                else:
-                    done[record["key"]] = record
-                    failures += not record.get("success")
-                write()
-                report(record)
-                if chain is None:
-                    for c in chain_list:
-                        pending[submit(solve_point, c[0], warm)] = (c, 0)
-                elif i + 1 < len(chain):
-                    pending[submit(solve_point, chain[i + 1], warm)] = (chain, i + 1)
-    finally:
-        close()
-    write(final=True)
-    return [done[t["key"]] for t in tasks if t["key"] in done]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -314,7 +188,7 @@ def _relative_l2(candidate, reference):
     return float(np.linalg.norm(candidate - reference) / np.linalg.norm(reference))
 
 
-def refinement_summary(records):
+def refinement_summary(records, seed=None):
     ok = [r for r in records if r.get("success")]
     if not ok:
         return {"metric": METRIC, "monotone": None}
@@ -343,7 +217,7 @@ def refinement_summary(records):
             "power_errors": {r["key"]: r.get("power_relative_error") for r in records}}
 
 
-def disk_loading_summary(records):
+def disk_loading_summary(records, seed=None):
     out = {"sensitivity_pct_eta_per_10pct_area": {}, "paper": PAPER_SENSITIVITY}
     for rotor in ("cruise", "lift"):
         rs = [r for r in records if r.get("rotor") == rotor and r.get("success")]
