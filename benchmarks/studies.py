@@ -43,7 +43,7 @@ def robustness(scenarios, out):
         t0 = time.perf_counter()
         records = run_sweep(R.robustness_tasks(scenarios, 0), out_path=path, workers=workers,
                             summary_fn=R.robustness_summary, study="robustness", chains=independent_chains,
-                            seed=dict(R.STILL_AIR, config=None), point_fn=R.fly_scenario,
+                            seed=R.still_air_task(), point_fn=R.fly_scenario,
                             parameters=R.study_parameters(scenarios, 0))
         wall = time.perf_counter() - t0
         saved = json.loads(path.read_text())

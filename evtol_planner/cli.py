@@ -182,12 +182,13 @@ def cmd_robustness(args):
     if args.resume and args.seed is None:
         raise StudyError("--resume needs the --seed of the run it resumes (the scenarios are drawn from it)")
     seed = 0 if args.seed is None else args.seed
-    tasks = R.robustness_tasks(args.scenarios, seed, args.config)
+    rate = R.REPLAN_RATE_HZ if args.replan_rate_hz is None else args.replan_rate_hz
+    tasks = R.robustness_tasks(args.scenarios, seed, args.config, rate)
     out = args.json or "recordings/study_robustness.json"
     records = run_sweep(tasks, out_path=out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
                         summary_fn=R.robustness_summary, study="robustness", chains=independent_chains,
-                        seed=dict(R.STILL_AIR, config=args.config), point_fn=R.fly_scenario,
-                        parameters=R.study_parameters(args.scenarios, seed, args.config))
+                        seed=R.still_air_task(args.config, rate), point_fn=R.fly_scenario,
+                        parameters=R.study_parameters(args.scenarios, seed, args.config, rate))
     saved = json.loads(Path(out).read_text())
     for line in R.format_summary(saved["summary"]):
         print(line)
@@ -310,6 +311,8 @@ def build_parser():
     w.add_argument("kind", choices=["refinement", "disk-loading", "robustness"])
     w.add_argument("--scenarios", type=int, default=100, metavar="N", help="robustness: seeded scenarios")
     w.add_argument("--seed", type=int, metavar="S", help="robustness: the study seed (default 0; needed to resume)")
+    w.add_argument("--replan-rate-hz", type=float, metavar="HZ",
+                   help="robustness: closed-loop re-plans per second (default: the planner node's, 5)")
     w.add_argument("--control-points", type=int, nargs="+", default=list(range(4, 25, 2)))
     w.add_argument("--config"), w.add_argument("--intervals", type=int, default=0)
     w.add_argument("--json"), w.add_argument("--plot")

@@ -22,6 +22,8 @@ import time
 
 import numpy as np
 
+from .guidance import GuidanceConfig
+
 DRAW_RANGES = {"gust_m_s": (0.0, 7.0), "gust_start_s": (0.5, 12.0), "gust_length_s": (1.0, 4.0),
                "wind_x_m_s": (-5.0, 5.0), "mass_factor": (0.95, 1.05)}
 GUST_DIRECTIONS = ("vertical", "horizontal")
@@ -31,7 +33,7 @@ SPEED_TOLERANCE_M_S = 1.0
 MODES = ("closed_loop", "open_loop")
 MODE_KEYS = ("final_speed_error_m_s", "max_altitude_deviation_m", "energy_j", "replans", "failed_replans",
              "success", "final_speed_m_s", "duration_s", "faults")
-STILL_AIR = {"key": "still air", "index": -1, "disturbance": {}}
+REPLAN_RATE_HZ = GuidanceConfig().replan_rate_hz      # the planner node's default
 
 _WORLDS = {}        # per worker process and config: the cache, the nominal plan, one simulator
 
@@ -46,19 +48,28 @@ def draw_scenario(seed: int, index: int) -> dict:
             "wind_x_m_s": u["wind_x_m_s"], "mass_factor": u["mass_factor"]}
 
 
-def robustness_tasks(scenarios: int, seed: int, config=None) -> list:
+def robustness_tasks(scenarios: int, seed: int, config=None, replan_rate_hz: float = REPLAN_RATE_HZ) -> list:
+    """The scenarios as sweep tasks, flown with re-plans at ``replan_rate_hz`` (the ROS run's
+    default unless a user studies another rate)."""
     from .request import RequestError
+    GuidanceConfig(replan_rate_hz=replan_rate_hz)            # refuses a rate out of its range
     if not (isinstance(scenarios, int) and scenarios >= 1):
         raise RequestError("--scenarios", scenarios, "[1, ∞)")
     if not (isinstance(seed, int) and 0 <= seed < 2**31):
         raise RequestError("--seed", seed, "[0, 2147483647]")
-    return [{"key": f"scenario {i:04d}", "index": i, "config": config, "disturbance": draw_scenario(seed, i)}
-            for i in range(scenarios)]
+    return [{"key": f"scenario {i:04d}", "index": i, "config": config, "replan_rate_hz": float(replan_rate_hz),
+             "disturbance": draw_scenario(seed, i)} for i in range(scenarios)]
 
 
-def study_parameters(scenarios: int, seed: int, config=None) -> dict:
+def still_air_task(config=None, replan_rate_hz: float = REPLAN_RATE_HZ) -> dict:
+    """The seed task: still air, each mode's energy baseline."""
+    return {"key": "still air", "index": -1, "config": config, "replan_rate_hz": float(replan_rate_hz),
+            "disturbance": {}}
+
+
+def study_parameters(scenarios: int, seed: int, config=None, replan_rate_hz: float = REPLAN_RATE_HZ) -> dict:
     """What the tasks are made from (a resume must match it)."""
-    return {"scenarios": scenarios, "seed": seed, "config": config}
+    return {"scenarios": scenarios, "seed": seed, "config": config, "replan_rate_hz": float(replan_rate_hz)}
 
 
 def _world(config):
@@ -85,7 +96,6 @@ def fly_scenario(task: dict, warm=None):
     from sim_node.disturbances import Disturbance
 
     from .flight import fly
-    from .guidance import GuidanceConfig
 
     t0 = time.perf_counter()
     record = {"key": task["key"], "index": task["index"], "parameters": dict(task["disturbance"])}
@@ -94,7 +104,8 @@ def fly_scenario(task: dict, warm=None):
         disturbance = Disturbance.from_dict(task["disturbance"])
         iterations = 0
         for mode in MODES:
-            flight = fly(cache, req, sol, disturbance, GuidanceConfig(mode=mode), simulator=sim)
+            config = GuidanceConfig(mode=mode, replan_rate_hz=task.get("replan_rate_hz", REPLAN_RATE_HZ))
+            flight = fly(cache, req, sol, disturbance, config, simulator=sim)
             summary = flight.summary(req.final_speed_m_s, BAND_M, SPEED_TOLERANCE_M_S)
             record[mode] = {k: summary[k] for k in MODE_KEYS}
             # each failed re-plan is counted in failed_replans; the faults keep the rest
