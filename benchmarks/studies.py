@@ -44,7 +44,7 @@ def robustness(scenarios, out):
         records = run_sweep(R.robustness_tasks(scenarios, 0), out_path=path, workers=workers,
                             summary_fn=R.robustness_summary, study="robustness", chains=independent_chains,
                             seed=R.still_air_task(), point_fn=R.fly_scenario,
-                            parameters=R.study_parameters(scenarios, 0))
+                            parameters=R.study_parameters(0))
         wall = time.perf_counter() - t0
         saved = json.loads(path.read_text())
     if out:

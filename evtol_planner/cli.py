@@ -188,7 +188,7 @@ def cmd_robustness(args):
     records = run_sweep(tasks, out_path=out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
                         summary_fn=R.robustness_summary, study="robustness", chains=independent_chains,
                         seed=R.still_air_task(args.config, rate), point_fn=R.fly_scenario,
-                        parameters=R.study_parameters(args.scenarios, seed, args.config, rate))
+                        parameters=R.study_parameters(seed, args.config, rate))
     saved = json.loads(Path(out).read_text())
     for line in R.format_summary(saved["summary"]):
         print(line)

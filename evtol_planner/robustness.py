@@ -67,9 +67,10 @@ def still_air_task(config=None, replan_rate_hz: float = REPLAN_RATE_HZ) -> dict:
             "disturbance": {}}
 
 
-def study_parameters(scenarios: int, seed: int, config=None, replan_rate_hz: float = REPLAN_RATE_HZ) -> dict:
-    """What the tasks are made from (a resume must match it)."""
-    return {"scenarios": scenarios, "seed": seed, "config": config, "replan_rate_hz": float(replan_rate_hz)}
+def study_parameters(seed: int, config=None, replan_rate_hz: float = REPLAN_RATE_HZ) -> dict:
+    """What the tasks are made from: a resume must match it. Not their number: scenario i is
+    the same in a study of any size, so a resume may extend a study."""
+    return {"seed": seed, "config": config, "replan_rate_hz": float(replan_rate_hz)}
 
 
 def _world(config):
