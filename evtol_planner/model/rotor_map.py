@@ -84,9 +84,10 @@ class RotorMap:
     thrust_coefficient: np.ndarray
     torque_coefficient: np.ndarray
     _splines: tuple = field(init=False, repr=False)
+    _pieces: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
-        from scipy.interpolate import make_lsq_spline
+        from scipy.interpolate import PPoly, make_lsq_spline
         from scipy.ndimage import maximum_filter1d
 
         psi = self.psi_rad
@@ -107,6 +108,10 @@ class RotorMap:
             target = target + maximum_filter1d(shortfall, window, mode="nearest")
             upper = make_lsq_spline(psi, target, knots, k=3)
         object.__setattr__(self, "_splines", (thrust, torque, upper))
+        # the three splines share their knots: as piecewise cubics on the same breakpoints,
+        # c[j, i, s] the coefficient of (ψ − x_i)^(3−j) of spline s on piece i
+        pieces = [PPoly.from_spline(sp) for sp in (thrust, torque, upper)]
+        object.__setattr__(self, "_pieces", (pieces[0].x, np.stack([pp.c for pp in pieces], axis=-1)))
 
     def _clamped(self, psi_rad):
         return np.clip(psi_rad, self.psi_rad[0], self.psi_rad[-1])
@@ -140,12 +145,16 @@ class RotorMap:
         """(c_T, c_T', c_T'', c_Q, c_Q', c_Q'', c_Q⁺, c_Q⁺', c_Q⁺'') at ψ: the optimizer's
         point data (slope and curvature 0 outside the table, where the value is held)."""
         psi = np.asarray(psi_rad, dtype=float)
-        inside = (psi >= self.psi_rad[0]) & (psi <= self.psi_rad[-1])
+        inside = ((psi >= self.psi_rad[0]) & (psi <= self.psi_rad[-1]))[..., None]
         clamped = self._clamped(psi)
-        out = []
-        for spline in self._splines:
-            out += [spline(clamped), spline(clamped, 1) * inside, spline(clamped, 2) * inside]
-        return tuple(out)
+        x, c = self._pieces
+        i = np.clip(np.searchsorted(x, clamped, side="right") - 1, 0, c.shape[1] - 1)
+        d = (clamped - x[i])[..., None]
+        c3, c2, c1, c0 = c[0, i], c[1, i], c[2, i], c[3, i]           # (..., 3): all splines at once
+        value = ((c3 * d + c2) * d + c1) * d + c0                     # Horner
+        slope = ((3 * c3 * d + 2 * c2) * d + c1) * inside
+        curvature = (6 * c3 * d + 2 * c2) * inside
+        return tuple(v[..., s] for s in range(3) for v in (value, slope, curvature))
 
     def loads(self, omega_rad_s, axial_speed_m_s, density_kg_m3):
         """(T, Q, P) from the fit, numeric."""
