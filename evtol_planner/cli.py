@@ -93,6 +93,30 @@ def cmd_simulate(args):
     return 0
 
 
+def cmd_trim(args):
+    from .config import load_aircraft
+    from .trim import TrimError, cruise_trim
+
+    aircraft = load_aircraft(args.config)
+    try:
+        trim = cruise_trim(aircraft, args.speed_m_s)
+    except TrimError as exc:
+        print(f"evtol-planner trim: {exc}", file=sys.stderr)
+        return 3
+    if args.json:
+        print(json.dumps(trim.to_dict(), indent=1))
+        return 0
+    stability = "statically stable" if trim.pitch_stiffness_nm_per_rad < 0 else "statically unstable"
+    print(f"cruise trim of {aircraft.name} at {trim.speed_m_s:g} m/s, lift rotors stopped:")
+    print(f"  theta_rad                 {trim.theta_rad:.5f}  ({math.degrees(trim.theta_rad):.2f} deg)")
+    print(f"  elevator_rad              {trim.elevator_rad:.5f}  ({math.degrees(trim.elevator_rad):.2f} deg)")
+    print(f"  cruise_rotor_speed_rad_s  {trim.cruise_rotor_speed_rad_s:.3f}")
+    print(f"  cruise_power_w            {trim.cruise_power_w:.0f}")
+    print(f"  wing lift {trim.wing_lift_n:.0f} N, tail lift {trim.tail_lift_n:.0f} N; dM/dalpha "
+          f"{trim.pitch_stiffness_nm_per_rad:.0f} N·m/rad ({stability})")
+    return 0
+
+
 def cmd_rotor(args):
     from .config import load_rotor
     from .model.atmosphere import density_kg_m3
@@ -269,6 +293,10 @@ def build_parser():
     r.add_argument("--axial-speed-m-s", type=float, nargs="+", default=[0.0])
     r.add_argument("--density-kg-m3", type=float), r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_rotor)
+    t = sub.add_parser("trim", help="steady level cruise trim with the lift rotors stopped")
+    t.add_argument("--config"), t.add_argument("--speed-m-s", type=float, required=True)
+    t.add_argument("--json", action="store_true", help="the trim as JSON on stdout")
+    t.set_defaults(func=cmd_trim)
     u = sub.add_parser("run", help="start planner + simulator (+ recorder), plan, fly, summarize")
     u.add_argument("--record", metavar="DIR"), u.add_argument("--name", default="run")
     u.add_argument("--real-time-factor", type=float, default=1.0)

@@ -11,6 +11,7 @@ import yaml
 from .model.aircraft import Aircraft, Limits, Mission
 from .model.airfoil import AnalyticPolar, PolarTableError, TablePolar, load_polar_file
 from .model.bem import Rotor
+from .model.pitch import Balance, Tail
 from .model.wing import Wing
 
 CONFIG_DIR = Path(__file__).parent / "configs"
@@ -158,6 +159,32 @@ def _read_yaml(path: Path):
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
 
 
+def _position(sec: _Section, key):
+    values = sec.numbers(key, -100, 100)
+    if len(values) != 2:
+        raise ConfigError(f"{sec.where}: field '{key}' must be [x, z] (m, body axes from the CG: x forward, z down)")
+    return float(values[0]), float(values[1])
+
+
+def _balance(top: _Section):
+    """The optional ``balance`` section (model/pitch.py); None without it (M_a = 0)."""
+    if "balance" not in top.data:
+        return None
+    sec = top.section("balance")
+    tail = None
+    if "tail" in sec.data:
+        t = sec.section("tail")
+        tail = Tail(t.number("area_m2", 0, 1000, lo_open=True), t.number("aspect_ratio", 0, 100, lo_open=True),
+                    t.number("oswald_efficiency", 0, 1, lo_open=True), t.number("zero_lift_drag_coefficient", 0, 1),
+                    t.number("lift_slope_per_rad", 0, 20), t.number("incidence_rad", -0.5, 0.5),
+                    _position(t, "position_m"), t.number("elevator_effectiveness", 0, 1),
+                    t.number("elevator_limit_rad", 0, 1.0, lo_open=True),
+                    t.number("downwash_per_lift_coefficient", 0, 1))
+    return Balance(_position(sec, "wing_position_m"), sec.number("wing_mean_chord_m", 0, 50, lo_open=True),
+                   sec.number("wing_pitching_moment_coefficient", -1, 1), _position(sec, "cruise_rotor_position_m"),
+                   tail)
+
+
 def aircraft_from_dict(data, where: str, base_dir: Path) -> Aircraft:
     top = _Section(data, where)
     wing = top.section("wing")
@@ -185,6 +212,7 @@ def aircraft_from_dict(data, where: str, base_dir: Path) -> Aircraft:
                         mission.number("final_speed_m_s", 0, 200, lo_open=True),
                         mission.number("altitude_band_m", 0, 1000, lo_open=True, default=0.3)),
         source=where,
+        balance=_balance(top),
     )
 
 

@@ -11,6 +11,7 @@ import numpy as np
 from .atmosphere import density_kg_m3
 from .bem import Rotor, rotor_loads
 from .dynamics import RotorForces, rotor_axial_speeds_m_s, state_derivative
+from .pitch import Balance
 from .wind import air_relative_velocity_m_s
 from .wing import Wing
 
@@ -46,6 +47,7 @@ class Aircraft:
     limits: Limits
     mission: Mission
     source: str = ""
+    balance: Balance | None = None     # where wing, tail and cruise rotor act (pitch.py); None: M_a = 0
 
     def with_changes(self, mass_kg=None, lift_rotor_diameter_m=None, cruise_rotor_diameter_m=None):
         """A copy with another mass or rotor diameters (0/None keeps the configured value)."""
@@ -79,11 +81,12 @@ class ModelOutputs:
     phi_rad: tuple = None        # (lift pair, cruise) station inflow angles, for warm starts
 
 
-def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None, environment=None) -> ModelOutputs:
+def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None, environment=None,
+                   elevator_rad=0.0) -> ModelOutputs:
     """Numeric model: bracketed BEM for the three rotors then eqs 1–6.
     ``state`` (..., 6), ``rotor_speeds_rad_s`` (..., 3) ordered front, rear, cruise;
     ``environment`` (environment.Environment): wind and model mismatch, None for the nominal
-    aircraft in still air."""
+    aircraft in still air; ``elevator_rad``: the tail's elevator (an aircraft with a tail)."""
     state = np.asarray(state, dtype=float)
     speeds = np.asarray(rotor_speeds_rad_s, dtype=float)
     u, w, theta, h = state[..., 0], state[..., 1], state[..., 2], state[..., 5]
@@ -102,7 +105,7 @@ def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None
                          kp[0] * lift.power_w[..., 0], kp[1] * lift.power_w[..., 1], kp[2] * cruise.power_w)
     mass = None if env is None else aircraft.mass_kg * env.mass_factor
     derivative, extras = state_derivative(aircraft, tuple(state[..., i] for i in range(6)), forces, mass_kg=mass,
-                                          air_velocity_m_s=air)
+                                          air_velocity_m_s=air, elevator_rad=elevator_rad)
     return ModelOutputs(
         derivative=np.stack(derivative, -1),
         power_w=extras["power_w"],

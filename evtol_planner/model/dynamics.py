@@ -8,7 +8,8 @@ import numpy as np
 
 from .atmosphere import density_kg_m3
 from .backend import NUMPY
-from .wing import wing_forces_body_n
+from .pitch import local_air_velocity_m_s, pitching_moment_nm, tail_forces_body_n, wing_section_moment_nm
+from .wing import lift_coefficient, wing_forces_body_n
 
 STATE_NAMES = ("u_m_s", "w_m_s", "theta_rad", "q_rad_s", "x_m", "h_m")
 ROTOR_GROUPS = ("lift_front", "lift_rear", "cruise")
@@ -49,27 +50,57 @@ def total_power_w(aircraft, rotors: RotorForces):
     return n * (rotors.power_front_w + rotors.power_rear_w) + rotors.power_cruise_w
 
 
-def state_derivative(aircraft, state, rotors: RotorForces, mass_kg=None, ops=NUMPY, air_velocity_m_s=None):
+def state_derivative(aircraft, state, rotors: RotorForces, mass_kg=None, ops=NUMPY, air_velocity_m_s=None,
+                     elevator_rad=0.0):
     """Eqs 1–6. ``state`` is a sequence (u, w, θ, q, x, h); returns (ẋ tuple, extras dict).
     ``air_velocity_m_s`` (u_a, w_a): the air-relative body velocity in wind (wind.py), which
-    the wing sees; the kinematic terms keep the inertial u, w. None: still air."""
+    the wing sees; the kinematic terms keep the inertial u, w. None: still air. An aircraft
+    with a ``balance`` (pitch.py) adds the moments of its wing, tail (deflected by
+    ``elevator_rad``) and cruise rotor, and the tail's force; without one, eq 4 has no
+    aerodynamic moment (the paper's model)."""
     u, w, theta, q, _x, h = state
     u_air, w_air = (u, w) if air_velocity_m_s is None else air_velocity_m_s
     m = aircraft.mass_kg if mass_kg is None else mass_kg
     g = aircraft.gravity_m_s2
     rho = density_kg_m3(h, ops)
-    fax, faz, lift, drag, alpha = wing_forces_body_n(aircraft.wing, u_air, w_air, rho, ops)
     fpx, fpz, moment = propulsive_forces(aircraft, rotors)
+    balance = aircraft.balance
+    extras = {}
+    if balance is None:
+        fax, faz, lift, drag, alpha = wing_forces_body_n(aircraft.wing, u_air, w_air, rho, ops)
+    else:
+        fax, faz, lift, drag, alpha, moment = _balanced(aircraft, balance, u_air, w_air, q, rho, rotors, moment,
+                                                        elevator_rad, extras, ops)
     sin_t, cos_t = ops.sin(theta), ops.cos(theta)
     du = -q * w - g * sin_t + (fax + fpx) / m            # eq 1
     dw = q * u + g * cos_t + (faz + fpz) / m             # eq 2
     dtheta = q                                           # eq 3
-    dq = moment / aircraft.pitch_inertia_kg_m2           # eq 4 (no aerodynamic moment)
+    dq = moment / aircraft.pitch_inertia_kg_m2           # eq 4
     dx = u * cos_t + w * sin_t                           # eq 5
     dh = u * sin_t - w * cos_t                           # eq 6 (ż there is climb, h up here)
-    extras = {"alpha_rad": alpha, "lift_n": lift, "drag_n": drag, "density_kg_m3": rho,
-              "power_w": total_power_w(aircraft, rotors)}
+    extras.update({"alpha_rad": alpha, "lift_n": lift, "drag_n": drag, "density_kg_m3": rho,
+                   "power_w": total_power_w(aircraft, rotors)})
     return (du, dw, dtheta, dq, dx, dh), extras
+
+
+def _balanced(aircraft, balance, u_air, w_air, q, rho, rotors, rotor_moment, elevator_rad, extras, ops):
+    """The wing at its aerodynamic centre, the tail and the cruise rotor's thrust line
+    (pitch.py): (F_ax, F_az of wing and tail, wing L, D, α, the total moment about the CG)."""
+    u_w, w_w = local_air_velocity_m_s(balance.wing_position_m, u_air, w_air, q)
+    fax, faz, lift, drag, alpha = wing_forces_body_n(aircraft.wing, u_w, w_w, rho, ops)
+    moment = (rotor_moment + pitching_moment_nm(balance.wing_position_m, fax, faz)
+              + wing_section_moment_nm(balance, aircraft.wing.area_m2, u_w, w_w, rho)
+              + pitching_moment_nm(balance.cruise_rotor_position_m, rotors.thrust_cruise_n, 0.0))
+    extras["tail_lift_n"] = 0.0
+    if balance.tail is not None:
+        ftx, ftz, tail_lift, tail_alpha = tail_forces_body_n(balance.tail, u_air, w_air, q,
+                                                             lift_coefficient(aircraft.wing, alpha), elevator_rad,
+                                                             rho, ops)
+        moment = moment + pitching_moment_nm(balance.tail.position_m, ftx, ftz)
+        fax, faz = fax + ftx, faz + ftz
+        extras.update(tail_lift_n=tail_lift, tail_alpha_rad=tail_alpha)
+    extras["aerodynamic_moment_nm"] = moment - rotor_moment
+    return fax, faz, lift, drag, alpha, moment
 
 
 def horizontal_speed_m_s(u, w, theta, ops=NUMPY):
