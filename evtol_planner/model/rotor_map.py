@@ -118,8 +118,19 @@ class RotorMap:
 
     def coefficients(self, psi_rad):
         """(c_T, c_Q) of the fit at ψ (clamped to the table)."""
-        psi = self._clamped(psi_rad)
-        return self._splines[0](psi), self._splines[1](psi)
+        value = self._values(self._clamped(np.asarray(psi_rad, dtype=float)))
+        return value[..., 0], value[..., 1]
+
+    def _pieces_at(self, clamped):
+        """(coefficients (4, ..., 3) of the pieces holding ψ, ψ − their start (..., 1))."""
+        x, c = self._pieces
+        i = np.clip(np.searchsorted(x, clamped, side="right") - 1, 0, c.shape[1] - 1)
+        return c[:, i], (clamped - x[i])[..., None]
+
+    def _values(self, clamped):
+        """The three splines at ψ (..., 3), by Horner on their shared pieces."""
+        c, d = self._pieces_at(clamped)
+        return ((c[0] * d + c[1]) * d + c[2]) * d + c[3]
 
     def casadi_function(self):
         """ψ → (c_T, c_Q, c_Q⁺) as a CasADi function of the same splines (casadi.bspline on
@@ -139,18 +150,14 @@ class RotorMap:
 
     def upper_torque_coefficient(self, psi_rad):
         """c_Q⁺ at ψ (clamped to the table): the torque coefficient power limits are imposed on."""
-        return self._splines[2](self._clamped(psi_rad))
+        return self._values(self._clamped(np.asarray(psi_rad, dtype=float)))[..., 2]
 
     def taylor_numeric(self, psi_rad):
         """(c_T, c_T', c_T'', c_Q, c_Q', c_Q'', c_Q⁺, c_Q⁺', c_Q⁺'') at ψ: the optimizer's
         point data (slope and curvature 0 outside the table, where the value is held)."""
         psi = np.asarray(psi_rad, dtype=float)
         inside = ((psi >= self.psi_rad[0]) & (psi <= self.psi_rad[-1]))[..., None]
-        clamped = self._clamped(psi)
-        x, c = self._pieces
-        i = np.clip(np.searchsorted(x, clamped, side="right") - 1, 0, c.shape[1] - 1)
-        d = (clamped - x[i])[..., None]
-        c3, c2, c1, c0 = c[0, i], c[1, i], c[2, i], c[3, i]           # (..., 3): all splines at once
+        (c3, c2, c1, c0), d = self._pieces_at(self._clamped(psi))     # (..., 3): all splines at once
         value = ((c3 * d + c2) * d + c1) * d + c0                     # Horner
         slope = ((3 * c3 * d + 2 * c2) * d + c1) * inside
         curvature = (6 * c3 * d + 2 * c2) * inside
