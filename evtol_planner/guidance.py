@@ -34,7 +34,7 @@ from .ocp.splines import RotorSpeedSchedule
 from .request import PlanRequest, RequestError
 
 EXECUTION_MODES = ("open_loop", "closed_loop")
-REPLAN_INTERVALS = 12               # the re-plan grid (the nominal plan keeps its 60 intervals)
+REPLAN_INTERVALS = 10               # the re-plan grid (the nominal plan keeps its 60 intervals): the coarsest a request allows
 MAX_CORRECTION_RAD_S = 60.0        # the tracking law moves a rotor at most this far from the plan's speed
 REPLAN_MIN_REMAINING_S = 2.5        # no re-plan of a horizon this short: the last plan is flown out
 
