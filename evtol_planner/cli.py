@@ -49,6 +49,13 @@ def cmd_plan(args):
     solution = ProblemCache(aircraft).solve(req, on_progress=progress)
     plan = plan_from_solution(solution, aircraft)
     _print_plan_summary(plan, aircraft)
+    from .pitch_authority import pitch_authority
+    authority = pitch_authority(aircraft, plan)
+    plan["pitch_authority"] = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in authority.items()}
+    a = authority["summary"]
+    print(f"pitch control margin: min {a['min_margin_nm'] / 1e3:.2f} kN·m ({a['min_margin_side']}) at "
+          f"{a['min_margin_time_s']:.2f} s; differential thrust carries "
+          f"{100 * (a['mean_rotor_share'] if a['mean_rotor_share'] is not None else 0):.0f} % of the control moment")
     if args.json:
         write_json(plan, args.json)
     if args.csv:

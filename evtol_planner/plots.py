@@ -29,7 +29,7 @@ def plot_plan(plan: dict, aircraft, path, overlay: dict | None = None, overlay_l
     import matplotlib.pyplot as plt
 
     lim = aircraft.limits
-    fig, axes = plt.subplots(4, 3, figsize=(14, 12), constrained_layout=True)
+    fig, axes = plt.subplots(5, 3, figsize=(14, 15), constrained_layout=True)
     title = (f"{plan.get('config', {}).get('name', '')}: E = {plan['energy_j'] / 1e6:.3f} MJ, "
              f"T = {plan['duration_s']:.2f} s, η = {100 * plan['efficiency']:.2f} %")
     fig.suptitle(title)
@@ -76,6 +76,8 @@ def plot_plan(plan: dict, aircraft, path, overlay: dict | None = None, overlay_l
         axes[3, 2].plot(t[:len(lift)], lift / 1e3, ls, label=name)
     axes[2, 2].set_ylabel("α [deg]")
     axes[3, 2].set_ylabel("wing lift L [kN]")
+    _authority_panels(axes[4, 0], axes[4, 1], plan, aircraft)
+    axes[4, 2].axis("off")
     axes[3, 0].axis("off")
     axes[3, 0].text(0.0, 0.9, "\n".join(_summary_lines(plan, overlay)), va="top", family="monospace", fontsize=9)
     for ax in axes.flat:
@@ -89,6 +91,25 @@ def plot_plan(plan: dict, aircraft, path, overlay: dict | None = None, overlay_l
     finally:
         plt.close(fig)
     return path
+
+
+def _authority_panels(ax_moment, ax_share, plan, aircraft):
+    """Pitch control along the plan (pitch_authority.py): the moment the plan takes from the
+    controls and what they could give in each direction; the share of differential thrust."""
+    from .pitch_authority import pitch_authority
+    a = pitch_authority(aircraft, plan)
+    t = a["time_s"]
+    used = a["rotor_moment_nm"] + a["elevator_moment_nm"]
+    ax_moment.fill_between(t, (used - a["nose_down_reserve_nm"]) / 1e3, (used + a["nose_up_reserve_nm"]) / 1e3,
+                           alpha=0.25, label="authority (lift rotors + elevator)")
+    ax_moment.plot(t, used / 1e3, "-", label="used by the plan")
+    ax_moment.set_ylabel("pitch control moment [kN·m]")
+    ax_moment.legend(fontsize=7)
+    ax_share.plot(t, a["rotor_share"], "-", label="differential thrust")
+    ax_share.plot(t, 1 - a["rotor_share"], "--", label="elevator")
+    ax_share.set_ylim(-0.05, 1.05)
+    ax_share.set_ylabel("share of the control moment")
+    ax_share.legend(fontsize=7)
 
 
 def _summary_lines(plan, overlay):

@@ -161,3 +161,58 @@ def test_trim_cli(capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("evtol-planner trim: no trim at 20 m/s") and len(err.splitlines()) == 1
     assert cli.main(["trim", "--speed-m-s", "500"]) == 2
+
+
+def _plan(times, states, speeds):
+    from evtol_planner.model.dynamics import ROTOR_GROUPS, STATE_NAMES
+    states, speeds = np.asarray(states, dtype=float), np.asarray(speeds, dtype=float)
+    return {"time_s": list(times), "states": {n: states[:, i].tolist() for i, n in enumerate(STATE_NAMES)},
+            "rotor_speed_rad_s": {g: speeds[:, i].tolist() for i, g in enumerate(ROTOR_GROUPS)}}
+
+
+def test_pitch_authority_of_the_lift_rotors_by_hand():
+    from evtol_planner.model.aircraft import hover_trim
+    from evtol_planner.model.rotor_map import rotor_map
+    from evtol_planner.pitch_authority import pitch_authority
+    ac = replace(load_aircraft(), front_arm_m=2.0, rear_arm_m=1.0)
+    omega, _, _ = hover_trim(ac)
+    hover = [0.1, 0.0, 0.0, 0.0, 0.0, 100.0]
+    a = pitch_authority(ac, _plan([0.0, 1.0, 2.0], [hover] * 3, [[omega, omega, 0.0], [omega + 3, omega - 3, 0.0],
+                                                                  [0.0, 0.0, 0.0]]))
+    m = rotor_map(ac.lift_rotor)
+    rho = float(density_kg_m3(100.0))
+    t = lambda w: float(m.loads(w, 0.0, rho)[0])
+    # the speed at the power limit: P(Ω*) = P_max
+    lo, hi = 0.0, 400.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if float(m.loads(mid, 0.0, rho)[2]) > ac.limits.lift_power_max_w else (mid, hi)
+    t_max, t_min = t(lo), t(0.0)
+    for k, (w1, w2) in enumerate(((omega, omega), (omega + 3, omega - 3))):
+        t1, t2 = t(w1), t(w2)
+        s = t1 + t2
+        used = 4 * (2.0 * t1 - 1.0 * t2)
+        top = 4 * (s * 2.0 - max(t_min, s - t_max) * 3.0)          # T₂ as low as the front rotor allows
+        bottom = 4 * (s * 2.0 - min(t_max, s - t_min) * 3.0)
+        assert a["rotor_moment_nm"][k] == pytest.approx(used, rel=1e-9)
+        assert a["rotor_max_nm"][k] == pytest.approx(top, rel=1e-6) and a["rotor_min_nm"][k] == pytest.approx(bottom, rel=1e-6)
+        assert a["margin_nm"][k] == pytest.approx(min(top - used, used - bottom), rel=1e-6)
+    assert a["margin_nm"][2] == pytest.approx(0.0, abs=1e-6)     # stopped lift rotors hold no differential
+    assert a["summary"]["min_margin_time_s"] == 2.0 and not a["summary"]["elevator"]
+    assert np.allclose(a["rotor_share"][:2], 1.0)
+
+
+def test_pitch_authority_adds_the_elevator_of_a_tail():
+    from evtol_planner.pitch_authority import pitch_authority
+    ac = load_aircraft(GUAM)
+    trim = cruise_trim(ac, 50.0)
+    state = [50 * math.cos(trim.theta_rad), 50 * math.sin(trim.theta_rad), trim.theta_rad, 0.0, 0.0, 100.0]
+    plan = _plan([0.0], [state], [[0.0, 0.0, trim.cruise_rotor_speed_rad_s]])
+    a = pitch_authority(ac, plan, elevator_rad=[trim.elevator_rad])
+    t = ac.balance.tail
+    q_bar = 0.5 * float(density_kg_m3(100.0)) * 50.0**2
+    per_rad = -t.position_m[0] * q_bar * t.area_m2 * t.lift_slope_per_rad * t.elevator_effectiveness   # ≈ l_t ∂L_t/∂δ
+    # nose down: δ from trim to +30°; nose up: to −30° (positive δ lifts the tail)
+    assert a["nose_down_reserve_nm"][0] == pytest.approx(per_rad * (t.elevator_limit_rad - trim.elevator_rad), rel=0.08)
+    assert a["nose_up_reserve_nm"][0] == pytest.approx(per_rad * (t.elevator_limit_rad + trim.elevator_rad), rel=0.08)
+    assert a["rotor_share"][0] < 0.01     # the elevator carries the control moment (stopped rotors: ~3 N each)
