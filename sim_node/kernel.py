@@ -157,7 +157,9 @@ class StepKernel:
         self.inputs = np.zeros(sum(fn.nnz_in(i) for i in range(fn.n_in())))
         self.outputs = np.zeros(sum(fn.nnz_out(i) for i in range(fn.n_out())))
         self.pieces = _PieceSource(aircraft, self.n_phi)
-        self.pieces_id = None       # id() of the pieces array the input buffer holds (Simulator)
+        # the pieces array the input buffer holds (Simulator), held so that it stays alive: an
+        # id() of a freed array can be reused by a new one, which would then never be copied in
+        self.pieces_held = None
         tag = "".join(map(str, np.atleast_1d(newton_iterations))) + (f"_b{batch_steps}" if batch_steps else "")
         name = fn.name()
         library = compiled_library([fn], f"sim_step_{aircraft.name}_{self.n_phi}_n{tag}")

@@ -340,9 +340,9 @@ class Simulator:
         copied only when the buffer does not hold them already."""
         if self._pieces is None:
             self._pieces = kernel.pieces(kernel.inputs[kernel.in_slices["phi"]])
-        if kernel.pieces_id != id(self._pieces):
+        if kernel.pieces_held is not self._pieces:
             kernel.inputs[kernel.in_slices["pieces"]] = self._pieces
-            kernel.pieces_id = id(self._pieces)
+            kernel.pieces_held = self._pieces
 
     def _numeric_step(self):
         h = self.step_s

@@ -110,3 +110,38 @@ def test_compiled_steps_through_bem_folds(default_aircraft):
     x_n, x_c = numeric.sim.state, single.sim.state
     assert x_n[0] > 7.0
     assert abs(x_c[0] / x_n[0] - 1) < 0.002 and abs(x_c[5] - x_n[5]) < 0.01
+
+
+def test_new_polar_pieces_always_reach_the_kernel(default_aircraft):
+    """The kernel's input buffer is refreshed whenever the simulator's pieces are a new array,
+    even one that CPython places at a freed array's address (an id() test would skip it: the
+    same seed then flew differently in a fresh process)."""
+    sim = Simulator(default_aircraft)
+    kernel = sim._kernel
+    sim._phi = np.full(kernel.n_phi, 0.3)
+    rows = kernel.in_slices["pieces"]
+    reused, last = 0, None
+    for trial in range(50):
+        sim._pieces = np.empty(rows.stop - rows.start)      # CPython tends to reuse the freed slot
+        sim._pieces[:] = float(trial)
+        reused += id(sim._pieces) == last
+        last = id(sim._pieces)
+        sim._load_pieces(kernel)
+        assert np.all(kernel.inputs[rows] == float(trial)), trial
+        sim._pieces = None          # the array is freed unless the kernel holds it
+    assert reused == 0              # the kernel holds the array it copied: its address is never reused
+
+
+def test_a_fresh_simulator_flies_the_same_steps(default_aircraft):
+    """Determinism: the same speeds and turbulence in two fresh simulators, one after the
+    other in this process, give the same states bit for bit."""
+    from sim_node.disturbances import Disturbance
+    omega, _, _ = hover_trim(default_aircraft)
+    speeds = np.array([[omega + 5 * np.sin(k / 20), omega - 5 * np.sin(k / 20), 60 + k / 10] for k in range(400)])
+    runs = []
+    for _ in range(2):
+        sim = Simulator(default_aircraft, disturbance=Disturbance(turbulence="severe", seed=3))
+        sim.step_many(speeds)
+        runs.append(sim.sim.state.copy())
+        del sim
+    assert np.array_equal(runs[0], runs[1])
