@@ -159,6 +159,13 @@ def _read_yaml(path: Path):
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
 
 
+def _wing(sec: _Section) -> Wing:
+    """A lifting surface (the wing, or the tail's): eqs 8–13's constants."""
+    return Wing(sec.number("area_m2", 0, 1000, lo_open=True), sec.number("aspect_ratio", 0, 100, lo_open=True),
+                sec.number("oswald_efficiency", 0, 1, lo_open=True), sec.number("zero_lift_drag_coefficient", 0, 1),
+                sec.number("lift_slope_per_rad", 0, 20), sec.number("incidence_rad", -0.5, 0.5))
+
+
 def _position(sec: _Section, key):
     values = sec.numbers(key, -100, 100)
     if len(values) != 2:
@@ -174,10 +181,7 @@ def _balance(top: _Section):
     tail = None
     if "tail" in sec.data:
         t = sec.section("tail")
-        tail = Tail(t.number("area_m2", 0, 1000, lo_open=True), t.number("aspect_ratio", 0, 100, lo_open=True),
-                    t.number("oswald_efficiency", 0, 1, lo_open=True), t.number("zero_lift_drag_coefficient", 0, 1),
-                    t.number("lift_slope_per_rad", 0, 20), t.number("incidence_rad", -0.5, 0.5),
-                    _position(t, "position_m"), t.number("elevator_effectiveness", 0, 1),
+        tail = Tail(_wing(t), _position(t, "position_m"), t.number("elevator_effectiveness", 0, 1),
                     t.number("elevator_limit_rad", 0, 1.0, lo_open=True),
                     t.number("downwash_per_lift_coefficient", 0, 1))
     return Balance(_position(sec, "wing_position_m"), sec.number("wing_mean_chord_m", 0, 50, lo_open=True),
@@ -195,9 +199,7 @@ def aircraft_from_dict(data, where: str, base_dir: Path) -> Aircraft:
         mass_kg=top.number("mass_kg", 0, 1e5, lo_open=True),
         pitch_inertia_kg_m2=top.number("pitch_inertia_kg_m2", 0, 1e7, lo_open=True),
         gravity_m_s2=top.number("gravity_m_s2", 0, 30, lo_open=True, default=9.81),
-        wing=Wing(wing.number("area_m2", 0, 1000, lo_open=True), wing.number("aspect_ratio", 0, 100, lo_open=True),
-                  wing.number("oswald_efficiency", 0, 1, lo_open=True), wing.number("zero_lift_drag_coefficient", 0, 1),
-                  wing.number("lift_slope_per_rad", 0, 20), wing.number("incidence_rad", -0.5, 0.5)),
+        wing=_wing(wing),
         lift_rotor=rotor_from_dict(top._get("lift_rotor", _REQUIRED), f"{where}.lift_rotor", base_dir),
         cruise_rotor=rotor_from_dict(top._get("cruise_rotor", _REQUIRED), f"{where}.cruise_rotor", base_dir),
         lift_rotors_per_group=top.integer("lift_rotors_per_group", 1, 16),

@@ -13,13 +13,15 @@ from evtol_planner.model import pitch
 from evtol_planner.model.aircraft import evaluate_model
 from evtol_planner.model.atmosphere import density_kg_m3
 from evtol_planner.model.dynamics import RotorForces, state_derivative
+from evtol_planner.model.wing import Wing
 from evtol_planner.request import RequestError
 from evtol_planner.trim import TrimError, cruise_trim
 
 GUAM = CONFIG_DIR / "lift_plus_cruise_guam.yaml"
-TAIL = pitch.Tail(area_m2=2.0, aspect_ratio=4.0, oswald_efficiency=0.8, zero_lift_drag_coefficient=0.01,
-                  lift_slope_per_rad=4.0, incidence_rad=0.02, position_m=(-4.0, -1.0), elevator_effectiveness=0.6,
-                  elevator_limit_rad=0.5, downwash_per_lift_coefficient=0.06)
+TAIL = pitch.Tail(surface=Wing(area_m2=2.0, aspect_ratio=4.0, oswald_efficiency=0.8, zero_lift_drag_coefficient=0.01,
+                               lift_slope_per_rad=4.0, incidence_rad=0.02),
+                  position_m=(-4.0, -1.0), elevator_effectiveness=0.6, elevator_limit_rad=0.5,
+                  downwash_per_lift_coefficient=0.06)
 
 
 def test_moment_of_a_force_and_the_velocity_at_a_point_by_hand():
@@ -49,6 +51,7 @@ def test_tail_forces_by_hand():
 def test_guam_moment_about_the_cg_is_the_sum_of_its_terms_by_hand():
     ac = load_aircraft(GUAM)
     b, t, wing = ac.balance, ac.balance.tail, ac.wing
+    ts = t.surface
     u, w, q, h, delta = 40.0, 3.0, 0.05, 100.0, 0.2
     rotors = RotorForces(3000.0, 2500.0, 1800.0, 1e4, 1e4, 5e4)
     xdot, extras = state_derivative(ac, (u, w, 0.07, q, 0.0, h), rotors, elevator_rad=delta)
@@ -64,10 +67,10 @@ def test_guam_moment_about_the_cg_is_the_sum_of_its_terms_by_hand():
     fxw, fzw = -Dw * math.cos(aw) + Lw * math.sin(aw), -Dw * math.sin(aw) - Lw * math.cos(aw)
     ut, wt = u + q * zt, w - q * xt
     flow = math.atan2(wt, ut) - t.downwash_per_lift_coefficient * clw
-    clt = t.lift_slope_per_rad * (flow + t.incidence_rad + t.elevator_effectiveness * delta)
-    cdt = t.zero_lift_drag_coefficient + clt**2 / (math.pi * t.aspect_ratio * t.oswald_efficiency)
+    clt = ts.lift_slope_per_rad * (flow + ts.incidence_rad + t.elevator_effectiveness * delta)
+    cdt = ts.zero_lift_drag_coefficient + clt**2 / (math.pi * ts.aspect_ratio * ts.oswald_efficiency)
     qt = 0.5 * rho * (ut**2 + wt**2)
-    Lt, Dt = qt * t.area_m2 * clt, qt * t.area_m2 * cdt
+    Lt, Dt = qt * ts.area_m2 * clt, qt * ts.area_m2 * cdt
     fxt, fzt = -Dt * math.cos(flow) + Lt * math.sin(flow), -Dt * math.sin(flow) - Lt * math.cos(flow)
     moment = (4 * (3000.0 * ac.front_arm_m - 2500.0 * ac.rear_arm_m)          # eq 21, real arms
               + zw * fxw - xw * fzw + qw * wing.area_m2 * b.wing_mean_chord_m * b.wing_pitching_moment_coefficient
@@ -109,7 +112,7 @@ def test_the_guam_configuration_carries_the_build_scripts_values():
     assert 2 * ac.lift_rotor.radius_m == pytest.approx(3.048) and 2 * ac.cruise_rotor.radius_m == pytest.approx(2.743, abs=1e-3)
     # Helmbold's finite-wing slope at the wing's and the tail's aspect ratios
     for slope, ar in ((ac.wing.lift_slope_per_rad, ac.wing.aspect_ratio),
-                      (ac.balance.tail.lift_slope_per_rad, ac.balance.tail.aspect_ratio)):
+                      (ac.balance.tail.surface.lift_slope_per_rad, ac.balance.tail.surface.aspect_ratio)):
         assert slope == pytest.approx(2 * math.pi * ar / (2 + math.sqrt(ar**2 + 4)), rel=2e-3)
     assert ac.balance.tail.downwash_per_lift_coefficient == pytest.approx(2 / (math.pi * ac.wing.aspect_ratio), rel=2e-3)
 
@@ -211,7 +214,7 @@ def test_pitch_authority_adds_the_elevator_of_a_tail():
     a = pitch_authority(ac, plan, elevator_rad=[trim.elevator_rad])
     t = ac.balance.tail
     q_bar = 0.5 * float(density_kg_m3(100.0)) * 50.0**2
-    per_rad = -t.position_m[0] * q_bar * t.area_m2 * t.lift_slope_per_rad * t.elevator_effectiveness   # ≈ l_t ∂L_t/∂δ
+    per_rad = -t.position_m[0] * q_bar * t.surface.area_m2 * t.surface.lift_slope_per_rad * t.elevator_effectiveness   # ≈ l_t ∂L_t/∂δ
     # nose down: δ from trim to +30°; nose up: to −30° (positive δ lifts the tail)
     assert a["nose_down_reserve_nm"][0] == pytest.approx(per_rad * (t.elevator_limit_rad - trim.elevator_rad), rel=0.08)
     assert a["nose_up_reserve_nm"][0] == pytest.approx(per_rad * (t.elevator_limit_rad + trim.elevator_rad), rel=0.08)

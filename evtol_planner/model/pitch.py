@@ -18,21 +18,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .backend import NUMPY
+from .wing import Wing, drag_coefficient, lift_coefficient
 
 
 @dataclass(frozen=True)
 class Tail:
-    """A horizontal tail with a full-span elevator. Its lift law is the wing's, on the local
-    angle α_t = atan2(w_t, u_t) − ε + i_t + τ δ_e, with the downwash ε = k_ε C_L,w of the wing's
-    lift coefficient (lifting-line far wake: k_ε = 2/(π AR_w), Etkin & Reid eq 3.4,10) and the
-    tail's dynamic pressure that of its local flow (η_t = 1)."""
+    """A horizontal tail with a full-span elevator. Its surface is a ``Wing`` and its lift law
+    the wing's (wing.py), on the local angle α_t = atan2(w_t, u_t) − ε + i_t + τ δ_e, with the
+    downwash ε = k_ε C_L,w of the wing's lift coefficient (lifting-line far wake:
+    k_ε = 2/(π AR_w), Etkin & Reid eq 3.4,10) and the tail's dynamic pressure that of its local
+    flow (η_t = 1)."""
 
-    area_m2: float
-    aspect_ratio: float
-    oswald_efficiency: float
-    zero_lift_drag_coefficient: float
-    lift_slope_per_rad: float
-    incidence_rad: float
+    surface: Wing                  # area, aspect ratio, e, C_D0, C_Lα, incidence i_t
     position_m: tuple              # (x, z) of its aerodynamic centre
     elevator_effectiveness: float  # τ = ∂α_t/∂δ_e
     elevator_limit_rad: float      # |δ_e| ≤ this
@@ -79,11 +76,11 @@ def tail_forces_body_n(tail: Tail, u_air_m_s, w_air_m_s, q_rad_s, wing_lift_coef
     """(F_x, F_z, L_t, α_t) of the tail in body axes (class docstring)."""
     u_t, w_t = local_air_velocity_m_s(tail.position_m, u_air_m_s, w_air_m_s, q_rad_s)
     flow = ops.arctan2(w_t, u_t) - tail.downwash_per_lift_coefficient * wing_lift_coefficient
-    alpha_t = flow + tail.incidence_rad + tail.elevator_effectiveness * elevator_rad
-    cl = tail.lift_slope_per_rad * alpha_t
-    cd = tail.zero_lift_drag_coefficient + cl**2 / (ops.pi * tail.aspect_ratio * tail.oswald_efficiency)
-    fx, fz, lift, _ = surface_forces_body_n(tail.area_m2, cl, cd, flow, u_t**2 + w_t**2, density_kg_m3, ops)
-    return fx, fz, lift, alpha_t
+    deflected = flow + tail.elevator_effectiveness * elevator_rad
+    cl = lift_coefficient(tail.surface, deflected)
+    cd = drag_coefficient(tail.surface, cl, ops)
+    fx, fz, lift, _ = surface_forces_body_n(tail.surface.area_m2, cl, cd, flow, u_t**2 + w_t**2, density_kg_m3, ops)
+    return fx, fz, lift, deflected + tail.surface.incidence_rad
 
 
 def wing_section_moment_nm(balance: Balance, wing_area_m2, u_air_m_s, w_air_m_s, density_kg_m3):
