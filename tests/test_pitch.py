@@ -219,3 +219,20 @@ def test_pitch_authority_adds_the_elevator_of_a_tail():
     assert a["nose_down_reserve_nm"][0] == pytest.approx(per_rad * (t.elevator_limit_rad - trim.elevator_rad), rel=0.08)
     assert a["nose_up_reserve_nm"][0] == pytest.approx(per_rad * (t.elevator_limit_rad + trim.elevator_rad), rel=0.08)
     assert a["rotor_share"][0] < 0.01     # the elevator carries the control moment (stopped rotors: ~3 N each)
+
+
+def test_the_casadi_model_has_the_same_moments():
+    """The optimizer's and the sim kernel's symbolic model (model/symbolic.py, CasADi back end)
+    at the numeric model's inflow angles gives the numeric ẋ of the GUAM aircraft, tail and
+    moments included."""
+    from evtol_planner.model.symbolic import bem_node_function
+    ac = load_aircraft(GUAM)
+    node = bem_node_function(ac)
+    p = [ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m]
+    for state, speeds in (([40.0, -1.0, 0.08, 0.05, 0.0, 100.0], [60.0, 55.0, 120.0]),
+                          ([15.0, -0.5, -0.05, -0.1, 0.0, 100.0], [110.0, 100.0, 90.0])):
+        out = evaluate_model(ac, np.array(state), np.array(speeds))
+        phi = np.concatenate([out.phi_rad[0][0], out.phi_rad[0][1], out.phi_rad[1]])
+        xdot = np.asarray(node(state=state, omega=speeds, phi=phi, p=p)["xdot"]).ravel()
+        assert np.allclose(xdot, out.derivative, rtol=1e-8, atol=1e-9)
+        assert abs(out.derivative[3]) > 1e-3      # the moments are not trivially zero here
