@@ -180,9 +180,12 @@ def test_replay_reproduces_sequence_and_timing(node, tmp_path):
     out = player.communicate(timeout=10)[0]
     assert player.returncode == 0, out
     assert [r[0] for r in received] == [float(i) for i in range(200)]
-    # at rate 2 the 1.99 s of recorded spacing takes ~1.0 s; each gap within 20 ms of 5 ms
+    # at rate 2 the recorded 10 ms spacing is replayed at 5 ms: the slope of arrival time over
+    # message index (a fit, so that one stall of this receiving process does not decide it),
+    # and each gap within 20 ms of 5 ms
     t = np.array([r[1] for r in received])
-    assert abs((t[-1] - t[0]) - 1.99 / 2) < 0.15
+    slope = np.polyfit(np.arange(len(t)), t, 1)[0]
+    assert abs(slope - 0.005) < 0.0008, slope
     assert np.percentile(np.abs(np.diff(t) - 0.005), 95) < 0.02
 
 
