@@ -36,15 +36,12 @@ def robustness(scenarios, out):
     import json
 
     from evtol_planner import robustness as R
-    from evtol_planner.sweep import independent_chains, run_sweep
+    from evtol_planner.sweep import run_sweep
     workers = os.cpu_count()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(out + ".json") if out else Path(tmp) / "r.json"
         t0 = time.perf_counter()
-        records = run_sweep(R.robustness_tasks(scenarios, 0), out_path=path, workers=workers,
-                            summary_fn=R.robustness_summary, study="robustness", chains=independent_chains,
-                            seed=R.still_air_task(), point_fn=R.fly_scenario,
-                            parameters=R.study_parameters(0))
+        records = run_sweep(out_path=path, workers=workers, **R.sweep_arguments(scenarios, 0))
         wall = time.perf_counter() - t0
         saved = json.loads(path.read_text())
     if out:

@@ -208,18 +208,15 @@ def cmd_replay(args):
 
 def cmd_robustness(args):
     from . import robustness as R
-    from .sweep import StudyError, independent_chains, run_sweep
+    from .sweep import StudyError, run_sweep
 
     if args.resume and args.seed is None:
         raise StudyError("--resume needs the --seed of the run it resumes (the scenarios are drawn from it)")
     seed = 0 if args.seed is None else args.seed
     rate = R.REPLAN_RATE_HZ if args.replan_rate_hz is None else args.replan_rate_hz
-    tasks = R.robustness_tasks(args.scenarios, seed, args.config, rate)
+    setup = R.sweep_arguments(args.scenarios, seed, args.config, rate)
     out = args.json or "recordings/study_robustness.json"
-    records = run_sweep(tasks, out_path=out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                        summary_fn=R.robustness_summary, study="robustness", chains=independent_chains,
-                        seed=R.still_air_task(args.config, rate), point_fn=R.fly_scenario,
-                        parameters=R.study_parameters(seed, args.config, rate))
+    records = run_sweep(out_path=out, workers=args.workers, scheduler=args.scheduler, resume=args.resume, **setup)
     saved = json.loads(Path(out).read_text())
     for line in R.format_summary(saved["summary"]):
         print(line)

@@ -73,6 +73,15 @@ def study_parameters(seed: int, config=None, replan_rate_hz: float = REPLAN_RATE
     return {"seed": seed, "config": config, "replan_rate_hz": float(replan_rate_hz)}
 
 
+def sweep_arguments(scenarios: int, seed: int, config=None, replan_rate_hz: float = REPLAN_RATE_HZ) -> dict:
+    """sweep.run_sweep's arguments for the study: its tasks, point function, summary, chains
+    (every scenario its own), the still-air seed and the parameters a resume must match."""
+    from .sweep import independent_chains
+    return {"tasks": robustness_tasks(scenarios, seed, config, replan_rate_hz), "point_fn": fly_scenario,
+            "summary_fn": robustness_summary, "chains": independent_chains, "study": "robustness",
+            "seed": still_air_task(config, replan_rate_hz), "parameters": study_parameters(seed, config, replan_rate_hz)}
+
+
 def _world(config):
     if config not in _WORLDS:
         from sim_node.simulator import Simulator

@@ -75,7 +75,7 @@ def cruise_trim(aircraft: Aircraft, speed_m_s: float, altitude_m: float | None =
     def residual(z):
         d = outputs(z).derivative
         out = [d[0] / g, d[1] / g]
-        return np.array(out + [d[3] * chord / g] if tail is not None or balance is not None else out)
+        return np.array(out + [d[3] * chord / g] if balance is not None else out)
 
     # start: the wing alone carries the weight (C_L = W / q̄S), thrust from a mid speed
     wing = aircraft.wing

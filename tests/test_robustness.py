@@ -8,7 +8,7 @@ import pytest
 from evtol_planner import cli
 from evtol_planner import robustness as R
 from evtol_planner.request import RequestError
-from evtol_planner.sweep import independent_chains, run_sweep
+from evtol_planner.sweep import run_sweep
 
 RATE_HZ = 1.0      # re-plans per second in these flights: fewer re-plans, the same code path
 
@@ -69,10 +69,7 @@ def _direct(index, seed):
 
 def _study(tmp_path, name, scenarios, seed, **where):
     out = tmp_path / f"{name}.json"
-    records = run_sweep(R.robustness_tasks(scenarios, seed, replan_rate_hz=RATE_HZ), out_path=out,
-                        summary_fn=R.robustness_summary, study="robustness", chains=independent_chains,
-                        seed=R.still_air_task(replan_rate_hz=RATE_HZ), point_fn=R.fly_scenario,
-                        parameters=R.study_parameters(seed, replan_rate_hz=RATE_HZ), **where)
+    records = run_sweep(out_path=out, **R.sweep_arguments(scenarios, seed, replan_rate_hz=RATE_HZ), **where)
     return records, json.loads(out.read_text())
 
 
@@ -109,12 +106,8 @@ def test_resume_keeps_the_flown_scenarios_and_refuses_another_seed(tmp_path):
     """A file with one scenario on record: a resume to two flies only the second (a study may be
     extended); another seed is refused."""
     out = tmp_path / "r.json"
-    first = run_sweep(R.robustness_tasks(1, 5, replan_rate_hz=RATE_HZ), out_path=out, workers=1,
-                      summary_fn=R.robustness_summary, study="robustness", chains=independent_chains,
-                      point_fn=R.fly_scenario, parameters=R.study_parameters(5, replan_rate_hz=RATE_HZ))
-    again = run_sweep(R.robustness_tasks(2, 5, replan_rate_hz=RATE_HZ), out_path=out, workers=1, resume=True,
-                      summary_fn=R.robustness_summary, study="robustness", chains=independent_chains,
-                      point_fn=R.fly_scenario, parameters=R.study_parameters(5, replan_rate_hz=RATE_HZ))
+    first = run_sweep(out_path=out, workers=1, **R.sweep_arguments(1, 5, replan_rate_hz=RATE_HZ))
+    again = run_sweep(out_path=out, workers=1, resume=True, **R.sweep_arguments(2, 5, replan_rate_hz=RATE_HZ))
     assert again[0]["wall_s"] == first[0]["wall_s"] and len(again) == 2 and again[1]["success"]
     code = cli.main(["study", "robustness", "--scenarios", "2", "--seed", "6", "--resume", "--json", str(out),
                      "--replan-rate-hz", str(RATE_HZ)])
