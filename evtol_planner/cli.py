@@ -68,6 +68,9 @@ def cmd_plan(args):
 
 def cmd_simulate(args):
     from .config import load_aircraft
+    from .model.dynamics import STATE_NAMES
+    from .model.pitch import tail_of
+    from .ocp.pitch_hold import PitchHold
     from .ocp.resimulate import compare, resimulate, schedule_from_plan
     from .ocp.splines import TabulatedSchedule
     from .io import write_json
@@ -84,11 +87,19 @@ def cmd_simulate(args):
         aircraft = load_aircraft(args.config or plan.get("config", {}).get("source") or None)
         aircraft = aircraft.with_changes(plan["config"].get("mass_kg"), plan["config"].get("lift_rotor_diameter_m"),
                                          plan["config"].get("cruise_rotor_diameter_m"))
-        schedule, duration = schedule_from_plan(plan), float(plan["duration_s"])
+        schedule, duration = schedule_from_plan(plan, aircraft), float(plan["duration_s"])
         x0 = np.array([plan["states"][n][0] for n in ("u_m_s", "w_m_s", "theta_rad", "q_rad_s", "x_m", "h_m")])
-    resim = resimulate(aircraft, schedule, duration, x0)
+    hold = {}
+    if plan is not None and tail_of(aircraft) is not None and not args.no_pitch_hold:
+        # an airframe unstable in pitch diverges open loop from any model difference (docs/model.md)
+        reference = (plan["time_s"], np.stack([plan["states"][n] for n in STATE_NAMES], -1))
+        hold = {"pitch_hold": PitchHold(), "reference": reference}
+    resim = resimulate(aircraft, schedule, duration, x0, **hold)
     print(f"re-simulated {duration:.3f} s (DOP853, rtol 1e-8): E = {resim['energy_j'] / 1e6:.4f} MJ, "
           f"final speed {resim['final_speed_m_s']:.3f} m/s, final h {resim['states']['h_m'][-1]:.3f} m")
+    if hold:
+        print(f"with the pitch hold on the elevator (ocp/pitch_hold.py): largest feedback "
+              f"{math.degrees(resim['pitch_hold']['max_feedback_elevator_rad']):.2f} deg (--no-pitch-hold: without)")
     if plan is not None:
         cmp = compare(plan, resim, aircraft)
         resim["comparison"] = cmp
@@ -291,6 +302,9 @@ def build_parser():
     p.set_defaults(func=cmd_plan)
     s = sub.add_parser("simulate", help="re-simulate a plan (JSON) or a control history (CSV) with solve_ivp")
     s.add_argument("input"), s.add_argument("--json"), s.add_argument("--config")
+    s.add_argument("--no-pitch-hold", action="store_true",
+                   help="a plan for an aircraft with a tail: fly its elevator without the pitch hold (diverges when "
+                        "the airframe is unstable in pitch)")
     s.set_defaults(func=cmd_simulate)
     r = sub.add_parser("rotor", help="BEM analysis of one rotor over an rpm × axial-speed grid")
     r.add_argument("geometry"), r.add_argument("--rpm", type=float, nargs="+", required=True)

@@ -183,7 +183,8 @@ def _balance(top: _Section):
         t = sec.section("tail")
         tail = Tail(_wing(t), _position(t, "position_m"), t.number("elevator_effectiveness", 0, 1),
                     t.number("elevator_limit_rad", 0, 1.0, lo_open=True),
-                    t.number("downwash_per_lift_coefficient", 0, 1))
+                    t.number("downwash_per_lift_coefficient", 0, 1),
+                    t.number("elevator_rate_limit_rad_s", 0, 20, lo_open=True, default=1.0))
     return Balance(_position(sec, "wing_position_m"), sec.number("wing_mean_chord_m", 0, 50, lo_open=True),
                    sec.number("wing_pitching_moment_coefficient", -1, 1), _position(sec, "cruise_rotor_position_m"),
                    tail)

@@ -20,6 +20,7 @@ import numpy as np
 
 from .guidance import Guidance, GuidanceConfig
 from .model.dynamics import horizontal_speed_m_s
+from .model.pitch import elevator_limit_rad
 
 SETPOINT_RATE_HZ = 50.0
 PHYSICS_RATE_HZ = 200.0
@@ -43,6 +44,7 @@ class FlightResult:
     max_altitude_deviation_m: float
     guidance: Guidance
     faults: list
+    elevator_rad: np.ndarray = None   # (K,) the elevator flown (with its pitch hold), 0 without a tail
 
     def summary(self, target_speed_m_s: float, band_m: float = 2.0, speed_tolerance_m_s: float = 1.0) -> dict:
         g = self.guidance.summary()
@@ -70,7 +72,7 @@ def fly(cache, request, solution, disturbance=None, config: GuidanceConfig = Gui
     guidance = Guidance(cache, request, solution, config)
     steps = int(round(PHYSICS_RATE_HZ / SETPOINT_RATE_HZ))
     period = steps / PHYSICS_RATE_HZ
-    times, states, flown, winds, faults = [], [], [], [], []
+    times, states, flown, elevators, winds, faults = [], [], [], [], [], []
     pending = None                  # (effective time, record, solution) of a re-plan on its way
     lag = int(round(tracking_delay_s / period))     # setpoint periods between a state and its correction
     offsets = np.arange(steps) / PHYSICS_RATE_HZ
@@ -94,15 +96,20 @@ def fly(cache, request, solution, disturbance=None, config: GuidanceConfig = Gui
                 pending = (t + replan_latency_s, record, sol)
         seen_t, seen_x = (times[-lag], states[-lag]) if lag and len(states) >= lag else (t, x)
         speeds = guidance.setpoint(t, seen_x, seen_t)
+        elevator = guidance.elevator_rad(t, seen_x, seen_t)
         times.append(t)
         states.append(x)
         flown.append(speeds)
+        elevators.append(elevator)
         winds.append(sim.wind_m_s)
         # the plan's splines at every physics step, the tracking correction held over the period
         spline = guidance.reference.speeds(t + offsets)              # (steps, 3)
         per_step = spline + (speeds - spline[0])
+        planned = guidance.reference.elevator_rad(t + offsets)          # (steps,), the feedback held alike
+        limit = elevator_limit_rad(ac)
         try:
-            sim.step_many(np.clip(per_step, 0.0, ac.limits.rotor_speed_max_rad_s))
+            sim.step_many(np.clip(per_step, 0.0, ac.limits.rotor_speed_max_rad_s),
+                          np.clip(planned + (elevator - planned[0]), -limit, limit))
         except ValueError as exc:     # a setpoint outside the sim's range: recorded, flight ends
             faults.append(f"sim refused a setpoint at {t:.2f} s: {exc}")
             break
@@ -121,4 +128,4 @@ def fly(cache, request, solution, disturbance=None, config: GuidanceConfig = Gui
         final_speed_m_s=float(horizontal_speed_m_s(final[0], final[1], final[2])),
         planned_final_speed_m_s=float(horizontal_speed_m_s(ref_final[0], ref_final[1], ref_final[2])),
         max_altitude_deviation_m=float(np.max(np.abs(states[:, 5] - h0))) if len(states) else math.nan,
-        guidance=guidance, faults=faults)
+        guidance=guidance, faults=faults, elevator_rad=np.array(elevators))

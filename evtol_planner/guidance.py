@@ -30,7 +30,9 @@ import numpy as np
 from .model.atmosphere import density_kg_m3
 from .model.dynamics import horizontal_speed_m_s, rotor_axial_speeds_m_s
 from .model.rotor_map import rotor_map
-from .ocp.splines import RotorSpeedSchedule
+from .model.pitch import elevator_limit_rad, tail_of
+from .ocp.pitch_hold import PitchHold
+from .ocp.splines import ControlSchedule
 from .request import PlanRequest, RequestError
 
 EXECUTION_MODES = ("open_loop", "closed_loop")
@@ -78,14 +80,16 @@ class Reference:
     duration_s: float
     time_s: np.ndarray          # plan points, relative to start_s
     states: np.ndarray          # (K, 6)
-    schedule: RotorSpeedSchedule
+    schedule: ControlSchedule
     energy_j: float
     solution: object = None     # the ocp Solution, for warm starts
 
     @classmethod
-    def from_solution(cls, solution, start_s: float = 0.0) -> "Reference":
+    def from_solution(cls, solution, start_s: float = 0.0, elevator_limit: float = np.inf) -> "Reference":
         return cls(start_s, float(solution.duration_s), np.asarray(solution.time_s), np.asarray(solution.states),
-                   RotorSpeedSchedule(solution.duration_s, solution.control_points_rad_s), float(solution.energy_j),
+                   ControlSchedule(solution.duration_s, solution.control_points_rad_s,
+                                   solution.elevator_control_points_rad,
+                                   elevator_limit), float(solution.energy_j),
                    solution)
 
     @property
@@ -94,6 +98,9 @@ class Reference:
 
     def speeds(self, t_s: float) -> np.ndarray:
         return self.schedule(t_s - self.start_s)
+
+    def elevator_rad(self, t_s):
+        return self.schedule.elevator_rad(np.asarray(t_s, dtype=float) - self.start_s)
 
     def state(self, t_s: float) -> np.ndarray:
         tau = min(max(t_s - self.start_s, 0.0), self.duration_s)
@@ -217,12 +224,15 @@ class Guidance:
     def __init__(self, cache, request: PlanRequest, solution, config: GuidanceConfig = GuidanceConfig()):
         self.cache, self.request, self.config = cache, request, config
         self.aircraft = cache.aircraft
-        self.reference = Reference.from_solution(solution)
+        self.reference = Reference.from_solution(solution, 0.0, elevator_limit_rad(self.aircraft))
         self.references = [self.reference]
         self.replans: list[ReplanRecord] = []
         self.tracker = Tracker(self.aircraft, config.gains) if config.mode == "closed_loop" and config.tracking else None
         self._last_replan_index = 0
         self._multipliers = None                   # of the last re-plan (the re-plan grid)
+        # an aircraft with a tail flies with its pitch stability augmentation (in either mode:
+        # it is part of the vehicle, ocp/pitch_hold.py)
+        self.pitch_hold = PitchHold() if tail_of(self.aircraft) is not None else None
 
     @property
     def closed_loop(self) -> bool:
@@ -241,6 +251,15 @@ class Guidance:
         state_time = t_s if state_time_s is None else state_time_s
         return self.tracker.setpoint(self.reference, state_time, state, omega, lead_s=max(0.0, t_s - state_time))
 
+    def elevator_rad(self, t_s: float, state=None, state_time_s=None) -> float:
+        """The elevator to fly at ``t_s``: the plan's, plus the pitch hold's feedback on the
+        pitch errors of ``state`` (flown at ``state_time_s``) against the plan; 0 without a tail."""
+        planned = float(self.reference.elevator_rad(t_s))
+        if self.pitch_hold is None or state is None or t_s >= self.end_s:
+            return planned
+        at = t_s if state_time_s is None else state_time_s
+        return self.pitch_hold.elevator_rad(self.aircraft, state, self.reference.state(at), planned)
+
     def replan_due(self, t_s: float) -> bool:
         """True once per re-plan period on the execution's time axis, while enough is left."""
         if not self.closed_loop or self.end_s - t_s < REPLAN_MIN_REMAINING_S:
@@ -251,8 +270,9 @@ class Guidance:
             return True
         return False
 
-    def replan_request(self, state, speeds) -> PlanRequest:
-        """The re-plan's request: the same target, from ``state`` and ``speeds``."""
+    def replan_request(self, state, speeds, elevator_rad=None) -> PlanRequest:
+        """The re-plan's request: the same target, from ``state``, ``speeds`` and (with a
+        tail) ``elevator_rad``."""
         from .request import INITIAL_STATE_RANGES, resolve_request
         x = np.asarray(state, dtype=float)
         values = {"initial_u_m_s": x[0], "initial_w_m_s": x[1], "initial_theta_rad": x[2], "initial_q_rad_s": x[3],
@@ -261,7 +281,8 @@ class Guidance:
         values["initial_u_m_s"] = max(values["initial_u_m_s"], 1e-3)     # not the hover-trim default
         speeds = tuple(float(np.clip(v, 0.0, 400.0)) for v in speeds)
         return resolve_request(replace(self.request, intervals=self.config.replan_intervals, transcription="collocation",
-                                       initial_rotor_speeds_rad_s=speeds, **values), self.aircraft)
+                                       initial_rotor_speeds_rad_s=speeds, initial_elevator_rad=elevator_rad,
+                                       **values), self.aircraft)
 
     def replan(self, t_s: float, state, should_stop=None, max_iterations=None, solver=None) -> tuple:
         """Solves the re-plan from the state flown at ``t_s`` and the plan's rotor speeds there
@@ -271,7 +292,8 @@ class Guidance:
         that runs it elsewhere (the planner node's worker process); default: here."""
         t0 = time.perf_counter()
         try:
-            req = self.replan_request(state, self.reference.speeds(t_s))
+            elevator = float(self.reference.elevator_rad(t_s)) if self.pitch_hold is not None else None
+            req = self.replan_request(state, self.reference.speeds(t_s), elevator)
             args = (req, self.reference.solution, t_s - self.reference.start_s, self._multipliers, max_iterations)
             status, ok, iterations, sol = (solver(*args) if solver is not None
                                            else solve_replan(self.cache, *args, should_stop=should_stop))
@@ -294,7 +316,7 @@ class Guidance:
         self.replans.append(record)
         if solution is None:
             return False
-        self.reference = Reference.from_solution(solution, record.time_s)
+        self.reference = Reference.from_solution(solution, record.time_s, elevator_limit_rad(self.aircraft))
         self.references.append(self.reference)
         self._multipliers = solution.multipliers
         return True

@@ -262,12 +262,13 @@ class PlannerNode(Node):
         t = self.plan_time_s()
         duration = guidance.end_s
         flown = self._flown_state()
-        speeds = (guidance.setpoint(min(t, duration)) if flown is None else
-                  guidance.setpoint(min(t, duration), flown[1], flown[0]))
+        seen = () if flown is None else (flown[1], flown[0])
+        speeds = guidance.setpoint(min(t, duration), *seen)
         msg = RotorSpeedSetpoint()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.plan_time_s = float(t)
         msg.lift_front_rad_s, msg.lift_rear_rad_s, msg.cruise_rad_s = (float(v) for v in speeds)
+        msg.elevator_rad = guidance.elevator_rad(min(t, duration), *seen)
         self.setpoint_pub.publish(msg)
         if t >= duration:
             self.get_logger().info("plan executed; holding final setpoint on the sim")

@@ -19,6 +19,7 @@ import numpy as np
 
 from .model.atmosphere import density_kg_m3
 from .model.dynamics import ROTOR_GROUPS, STATE_NAMES, RotorForces, rotor_axial_speeds_m_s, state_derivative
+from .model.pitch import tail_of
 from .model.rotor_map import rotor_map
 
 BISECTION_STEPS = 50
@@ -38,10 +39,12 @@ def _speed_at_power(rmap, power_w, axial, rho, omega_max):
 
 def pitch_authority(aircraft, plan: dict, elevator_rad=None) -> dict:
     """The authority along ``plan`` (a plan dict, docs/plan_schema.md) → arrays by name (N·m)
-    and a summary; ``elevator_rad`` at the plan points (default 0)."""
+    and a summary; ``elevator_rad`` at the plan points (default: the plan's own, 0 without one)."""
     t = np.asarray(plan["time_s"], dtype=float)
     x = np.stack([np.asarray(plan["states"][n], dtype=float) for n in STATE_NAMES], -1)
     omega = np.stack([np.asarray(plan["rotor_speed_rad_s"][g], dtype=float) for g in ROTOR_GROUPS], -1)
+    if elevator_rad is None:
+        elevator_rad = plan.get("elevator_rad")
     delta = np.zeros_like(t) if elevator_rad is None else np.asarray(elevator_rad, dtype=float)
     n, l1, l2 = aircraft.lift_rotors_per_group, aircraft.front_arm_m, aircraft.rear_arm_m
     rho = density_kg_m3(x[:, 5])
@@ -60,7 +63,7 @@ def pitch_authority(aircraft, plan: dict, elevator_rad=None) -> dict:
     rotor_max = n * (total * l1 - t2_lo * (l1 + l2))
     rotor_min = n * (total * l1 - t2_hi * (l1 + l2))
     elevator_up = elevator_down = elevator_used = np.zeros_like(t)
-    tail = aircraft.balance.tail if aircraft.balance is not None else None
+    tail = tail_of(aircraft)
     if tail is not None:
         forces = RotorForces(t1, t2, tc, 0.0, 0.0, 0.0)
 

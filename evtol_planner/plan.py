@@ -45,6 +45,7 @@ def plan_from_solution(solution, aircraft) -> dict:
         "power_w": {g: s.power_w[:, i].tolist() for i, g in enumerate(ROTOR_GROUPS)},
         "alpha_rad": np.asarray(s.alpha_rad).ravel().tolist(),
         "lift_n": np.asarray(s.lift_n).ravel().tolist(),
+        **elevator_fields(s),
         "request": asdict(s.request),
         "config": {"name": aircraft.name, "source": aircraft.source, "mass_kg": s.request.mass_kg,
                    "lift_rotor_diameter_m": s.request.lift_rotor_diameter_m,
@@ -54,16 +55,27 @@ def plan_from_solution(solution, aircraft) -> dict:
     }
 
 
+def elevator_fields(solution) -> dict:
+    """With a tail: ``elevator_rad`` at the plan's points and its control points
+    ``elevator_control_points_rad`` (same knots as the rotors'); nothing without one."""
+    if solution.elevator_rad is None:
+        return {}
+    return {"elevator_rad": np.asarray(solution.elevator_rad).ravel().tolist(),
+            "elevator_control_points_rad": np.asarray(solution.elevator_control_points_rad).ravel().tolist()}
+
+
 def write_csv(plan: dict, path):
+    elevator = plan.get("elevator_rad")
     header = ["time_s", *STATE_NAMES, *[f"{g}_rad_s" for g in ROTOR_GROUPS], *[f"{g}_power_w" for g in ROTOR_GROUPS],
-              "alpha_rad", "lift_n"]
+              "alpha_rad", "lift_n", *(["elevator_rad"] if elevator is not None else [])]
     rows = []
     for k, t in enumerate(plan["time_s"]):
         rows.append([t, *[plan["states"][n][k] for n in STATE_NAMES],
                      *[plan["rotor_speed_rad_s"][g][k] for g in ROTOR_GROUPS],
                      *[plan["power_w"][g][k] for g in ROTOR_GROUPS],
                      plan["alpha_rad"][k] if k < len(plan["alpha_rad"]) else "",
-                     plan["lift_n"][k] if k < len(plan["lift_n"]) else ""])
+                     plan["lift_n"][k] if k < len(plan["lift_n"]) else "",
+                     *([elevator[k]] if elevator is not None else [])])
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(header)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .model.pitch import elevator_limit_rad
+
 # collocation: Hermite–Simpson (separated form, 4th order); trapezoidal: 2nd order, kept for
 # comparison; paper: the paper's explicit-midpoint march
 TRANSCRIPTIONS = ("collocation", "trapezoidal", "paper")
@@ -42,6 +44,8 @@ class PlanRequest:
     # the rotor speeds the plan starts from (front, rear, cruise; empty: free), so that a
     # re-plan continues the stream without a jump
     initial_rotor_speeds_rad_s: tuple = ()
+    # the elevator the plan starts from (None: free), for the same reason (an aircraft with a tail)
+    initial_elevator_rad: float | None = None
 
     @property
     def from_hover(self) -> bool:
@@ -108,12 +112,22 @@ def resolve_request(request: PlanRequest, aircraft) -> PlanRequest:
     if speeds and (len(speeds) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi
                                                for v in speeds)):
         raise RequestError("initial_rotor_speeds_rad_s", speeds, f"empty or 3 values in [{lo}, {hi}]")
+    elevator = request.initial_elevator_rad
+    limit = elevator_limit_rad(aircraft)
+    if elevator is not None and (isinstance(elevator, bool) or not isinstance(elevator, (int, float))
+                                 or not abs(elevator) <= limit):
+        raise RequestError("initial_elevator_rad", elevator, f"None or [{-limit}, {limit}]"
+                           + ("" if limit else f" ('{aircraft.name}' has no tail)"))
+    if transcription == "paper" and elevator_limit_rad(aircraft):
+        raise RequestError("transcription", transcription, "'collocation' or 'trapezoidal' for an aircraft with a "
+                           "tail (the paper's march carries no elevator)")
     if transcription == "paper" and (speeds or any(values[n] for n in INITIAL_STATE_RANGES)):
         raise RequestError("transcription", transcription, "'collocation' or 'trapezoidal' when planning from a "
                            "state other than hover (the paper's march starts from hover)")
     return PlanRequest(
         **{n: values[n] for n in INITIAL_STATE_RANGES},
         initial_rotor_speeds_rad_s=tuple(float(v) for v in speeds),
+        initial_elevator_rad=None if elevator is None else float(elevator),
         final_speed_m_s=values["final_speed_m_s"] or aircraft.mission.final_speed_m_s,
         altitude_m=values["altitude_m"] or aircraft.mission.altitude_m,
         num_control_points=values["num_control_points"] or DEFAULT_CONTROL_POINTS,

@@ -55,6 +55,8 @@ def plan_to_msg(plan: dict, stamp=None) -> TransitionPlan:
         setattr(msg, f"{g}_rad_s", [float(v) for v in plan["rotor_speed_rad_s"][g]])
         setattr(msg, f"{g}_power_w", [float(v) for v in plan["power_w"][g]])
         setattr(msg, f"{g}_control_points_rad_s", [float(v) for v in plan["control_points"][g]])
+    msg.elevator_rad = [float(v) for v in plan.get("elevator_rad", [])]
+    msg.elevator_control_points_rad = [float(v) for v in plan.get("elevator_control_points_rad", [])]
     n = len(plan["control_points"]["cruise"])
     msg.control_time_s = [plan["duration_s"] * j / (n - 1) for j in range(n)]
     return msg
@@ -64,4 +66,6 @@ def plan_from_msg(msg: TransitionPlan) -> dict:
     return {"duration_s": msg.duration_s, "energy_j": msg.energy_j, "start_time_s": msg.start_time_s, "final_speed_m_s": msg.final_speed_m_s,
             "control_points": {g: list(getattr(msg, f"{g}_control_points_rad_s")) for g in ROTOR_GROUPS},
             "time_s": list(msg.time_s), "states": {n: list(getattr(msg, n)) for n in STATE_NAMES},
-            "rotor_speed_rad_s": {g: list(getattr(msg, f"{g}_rad_s")) for g in ROTOR_GROUPS}}
+            "rotor_speed_rad_s": {g: list(getattr(msg, f"{g}_rad_s")) for g in ROTOR_GROUPS},
+            **({"elevator_rad": list(msg.elevator_rad), "elevator_control_points_rad": list(msg.elevator_control_points_rad)}
+               if len(msg.elevator_control_points_rad) else {})}

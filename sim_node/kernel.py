@@ -27,14 +27,14 @@ NEWTON_ITERATIONS = (2, 1, 1, 1)   # per stage; stage 1 starts from the last ste
 CAREFUL_NEWTON_ITERATIONS = 4   # the retry of a step the fast kernel did not converge
 RESIDUAL_TOL = 1e-8          # normalized BEM residual (see model.symbolic.bem_node_function)
 PHI_LIMIT = 0.5 * np.pi - 1e-6
-STEP_INPUTS = ("y", "omega", "phi", "phi_rate", "h", "pieces", "env")
+STEP_INPUTS = ("y", "omega", "phi", "phi_rate", "h", "pieces", "env", "elevator")
 STEP_OUTPUTS = ("y_next", "phi", "residual", "ydot", "power", "thrust", "torque", "alpha", "lift", "margin",
                 "phi_rate", "phi_start")
 
 
 def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Function:
     """(y = [state (6), energy], Ω (3), Φ warm start, dΦ/dt estimate, h, polar pieces, env:
-    the simulated world over the step, environment.VECTOR_FIELDS) →
+    the simulated world over the step, environment.VECTOR_FIELDS, elevator δ_e) →
     (y_next, Φ, max |residual|, ẏ, rotor power (3), thrust (3), torque (3), α, L, piece margin,
     dΦ/dt over this step, Φ at the step's start), ẏ…L at the step's start; the margin is the
     smallest distance of any evaluated α inside its pieces (< 0: the pieces are stale)."""
@@ -44,13 +44,14 @@ def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Fun
     x, om, phi = ca.SX.sym("x", 6), ca.SX.sym("om", 3), ca.SX.sym("phi", n_phi)
     pieces = ca.SX.sym("pieces", PIECE_ROWS * n_phi)
     env = ca.SX.sym("env", node.size1_in("env"))
-    out = node(state=x, omega=om, phi=phi, p=p, pieces=pieces, env=env)
+    de = ca.SX.sym("elevator")
+    out = node(state=x, omega=om, phi=phi, p=p, pieces=pieces, env=env, elevator=de)
     residual = out["residual"]
     slope = ca.diag(ca.jacobian(residual, phi))      # stations are independent: R'(φ) is diagonal
     slope = ca.if_else(ca.fabs(slope) < 1e-12, 1e-12, slope)
-    newton = ca.Function("sim_newton", [x, om, phi, pieces, env],
+    newton = ca.Function("sim_newton", [x, om, phi, pieces, env, de],
                          [ca.cse(ca.fmin(ca.fmax(phi - residual / slope, -PHI_LIMIT), PHI_LIMIT))])
-    model = ca.Function("sim_model", [x, om, phi, pieces, env],
+    model = ca.Function("sim_model", [x, om, phi, pieces, env, de],
                         [ca.vertcat(out["xdot"], out["total_power"]), ca.mmax(ca.fabs(residual)), out["power"],
                          out["thrust"], out["torque"], out["alpha"], out["lift"]])
     margin = ca.Function("sim_margin", [phi, pieces], [_piece_margin(aircraft, phi, pieces, n_phi)])
@@ -58,6 +59,7 @@ def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Fun
     rate = ca.MX.sym("phi_rate", n_phi)
     pc = ca.MX.sym("pieces", PIECE_ROWS * n_phi)
     en = ca.MX.sym("env", node.size1_in("env"))
+    delta = ca.MX.sym("elevator")
     margins = []
 
     iterations = (newton_iterations,) * 4 if isinstance(newton_iterations, int) else tuple(newton_iterations)
@@ -66,9 +68,9 @@ def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Fun
         phi_k = phi_start
         for _ in range(iterations[index]):
             margins.append(margin(phi_k, pc))
-            phi_k = newton(y_stage[:6], omega, phi_k, pc, en)
+            phi_k = newton(y_stage[:6], omega, phi_k, pc, en, delta)
         margins.append(margin(phi_k, pc))
-        return (phi_k, *model(y_stage[:6], omega, phi_k, pc, en))
+        return (phi_k, *model(y_stage[:6], omega, phi_k, pc, en, delta))
 
     # each stage starts from the angles of the stage before, moved on in time by the previous
     # step's dΦ/dt (stages 2 and 4 lie h/2 later): Newton then starts O(h²) from the root
@@ -81,11 +83,11 @@ def build_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS) -> ca.Fun
     smallest = margins[0]
     for m in margins[1:]:
         smallest = ca.fmin(smallest, m)
-    return ca.Function("sim_step", [y, omega, phi0, rate, h, pc, en],
+    return ca.Function("sim_step", [y, omega, phi0, rate, h, pc, en, delta],
                        [y_next, phi4, worst, k1, power, thrust, torque, alpha, lift, smallest, (phi4 - phi1) / h, phi1])
 
 
-BATCH_INPUTS = ("y", "phi", "phi_rate", "omega", "h", "pieces", "env")
+BATCH_INPUTS = ("y", "phi", "phi_rate", "omega", "h", "pieces", "env", "elevator")
 BATCH_OUTPUTS = ("y_next", "phi", "phi_rate", "residual", "margin", "ydot", "power", "thrust", "torque",
                  "alpha", "lift")
 
@@ -93,18 +95,19 @@ BATCH_OUTPUTS = ("y_next", "phi", "phi_rate", "residual", "margin", "ydot", "pow
 def build_batch_function(step: ca.Function, steps: int) -> ca.Function:
     """``steps`` consecutive steps in one call (CasADi mapaccum: a loop in C), the rotor speeds
     and the environment given per step (3 × steps, 9 × steps); every output has one column per step, so the caller can accept
-    the steps up to the first that did not converge."""
-    y, omega, phi, rate, h, pc, en = (ca.MX.sym(n, step.size_in(i)) for i, n in enumerate(STEP_INPUTS))
+    the steps up to the first that did not converge; the elevator too, 1 × steps)."""
+    y, omega, phi, rate, h, pc, en, de = (ca.MX.sym(n, step.size_in(i)) for i, n in enumerate(STEP_INPUTS))
     y_next, phi_next, residual, ydot, power, thrust, torque, alpha, lift, margin, rate_next, _ = step(
-        y, omega, phi, rate, h, pc, en)
-    reordered = ca.Function("sim_step_reordered", [y, phi, rate, omega, h, pc, en],
+        y, omega, phi, rate, h, pc, en, de)
+    reordered = ca.Function("sim_step_reordered", [y, phi, rate, omega, h, pc, en, de],
                             [y_next, phi_next, rate_next, residual, margin, ydot, power, thrust, torque, alpha, lift])
     batch = reordered.mapaccum("sim_batch_loop", steps, 3)
     y0, phi0, rate0, h1, pc1 = (ca.MX.sym(n, step.size_in(STEP_INPUTS.index(n))) for n in ("y", "phi", "phi_rate", "h", "pieces"))
     omegas = ca.MX.sym("omega", 3, steps)
     envs = ca.MX.sym("env", step.size1_in(STEP_INPUTS.index("env")), steps)
-    return ca.Function("sim_batch", [y0, phi0, rate0, omegas, h1, pc1, envs],
-                       batch(y0, phi0, rate0, omegas, h1, pc1, envs))
+    elevators = ca.MX.sym("elevator", 1, steps)
+    return ca.Function("sim_batch", [y0, phi0, rate0, omegas, h1, pc1, envs, elevators],
+                       batch(y0, phi0, rate0, omegas, h1, pc1, envs, elevators))
 
 
 def _piece_margin(aircraft, phi, pieces, n_phi):
@@ -192,9 +195,9 @@ class StepKernel:
             self.outputs[:] = np.concatenate([np.asarray(v).ravel(order="F") for v in self.function(*args)])
         return self.outputs
 
-    def __call__(self, y, speeds, phi, phi_rate, step_s, pieces, env):
+    def __call__(self, y, speeds, phi, phi_rate, step_s, pieces, env, elevator_rad=0.0):
         """Outputs split by STEP_OUTPUTS (views of the kernel's buffer: copy what you keep)."""
-        for name, value in zip(STEP_INPUTS, (y, speeds, phi, phi_rate, step_s, pieces, env)):
+        for name, value in zip(STEP_INPUTS, (y, speeds, phi, phi_rate, step_s, pieces, env, elevator_rad)):
             self.inputs[self.in_slices[name]] = value
         out = self.run()
         return [out[sl] for sl in self.out_slices.values()]

@@ -5,6 +5,7 @@ import json
 import math
 import time
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
@@ -20,7 +21,7 @@ from evtol_msgs.srv import SetDisturbance
 from evtol_planner.config import load_aircraft
 from evtol_planner.model.wind import air_relative_velocity_m_s
 from sim_node.disturbances import Disturbance, DisturbanceError
-from sim_node.simulator import SetpointError, SetpointSchedule, Simulator, validate_setpoint
+from sim_node.simulator import SetpointError, SetpointSchedule, Simulator, validate_elevator, validate_setpoint
 
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
@@ -128,6 +129,7 @@ class SimNode(Node):
         try:
             speeds = validate_setpoint([msg.lift_front_rad_s, msg.lift_rear_rad_s, msg.cruise_rad_s],
                                        self.aircraft.limits.rotor_speed_max_rad_s)
+            elevator = validate_elevator(msg.elevator_rad, self.aircraft)
             if not math.isfinite(msg.plan_time_s):
                 raise SetpointError(f"field 'plan_time_s' = {msg.plan_time_s} is not finite")
         except SetpointError as exc:
@@ -135,9 +137,10 @@ class SimNode(Node):
             self.diagnose(DiagnosticStatus.ERROR, f"setpoint rejected: {exc}", {"rejected": self.rejected})
             return
         self.accepted += 1
-        self.schedule.push(msg.plan_time_s, speeds, self.sim.sim.time_s)
+        self.schedule.push(msg.plan_time_s, np.append(speeds, elevator), self.sim.sim.time_s)   # [Ω (3), δ_e]
         if self.last_setpoint_wall is None:
-            self.sim.set_rotor_speeds(self.schedule.due(self.sim.sim.time_s))   # the stream's first
+            first = self.schedule.due(self.sim.sim.time_s)                     # the stream's first
+            self.sim.set_rotor_speeds(first[:3], first[3])
             # a jitter buffer: sim time runs this far behind the stream, so each setpoint has
             # arrived before it is due (delivery jitter would otherwise delay it by that much)
             self.sim_start, self.wall_start = self.sim.sim.time_s, time.monotonic() + self.buffer_s
@@ -179,11 +182,12 @@ class SimNode(Node):
             n = min(due, self.publish_every - self.steps % self.publish_every)
             t0 = time.perf_counter()
             t_sim = self.sim.sim.time_s
-            speeds = []
+            controls = []
             for i in range(n):
                 s = self.schedule.due(t_sim + i * h)
-                speeds.append(self.sim.speeds if s is None else s)
-            self.sim.step_many(speeds)
+                controls.append(np.append(self.sim.speeds, self.sim.elevator_rad) if s is None else s)
+            controls = np.asarray(controls)
+            self.sim.step_many(controls[:, :3], controls[:, 3])
             cost = (time.perf_counter() - t0) / n
             self.step_cost_s = 0.95 * self.step_cost_s + 0.05 * cost if self.steps else cost
             self.steps += n
@@ -221,6 +225,7 @@ class SimNode(Node):
             setattr(rt, f"{name}_torque_nm", float(out.rotor_torque_nm[i]))
             setattr(rt, f"{name}_power_w", float(out.rotor_power_w[i]))
             setattr(rt, f"{name}_group_power_w", float(count * out.rotor_power_w[i]))
+        rt.elevator_rad = float(self.sim.elevator_rad)
         self.rotor_pub.publish(rt)
         od = Odometry()
         od.header.stamp, od.header.frame_id, od.child_frame_id = stamp, "odom", "base_link"

@@ -12,6 +12,7 @@ from evtol_planner.model.bem import propeller_root_cells, station_geometry
 from evtol_planner.model.dynamics import rotor_axial_speeds_m_s
 
 from evtol_planner.model.environment import Environment
+from evtol_planner.model.pitch import elevator_limit_rad
 from evtol_planner.model.wind import air_relative_velocity_m_s
 
 from .disturbances import Disturbance, DisturbanceField
@@ -45,6 +46,18 @@ def validate_setpoint(speeds_rad_s, max_rad_s: float):
         if value < 0 or value > max_rad_s:
             raise SetpointError(f"field '{name}' = {value!r} is outside the allowed range [0, {max_rad_s}]")
     return np.array(speeds_rad_s, dtype=float)
+
+
+def validate_elevator(elevator_rad, aircraft) -> float:
+    """Rejects a non-finite elevator or one beyond the tail's ±limit; an aircraft without a
+    tail accepts only 0 (old setpoint streams carry no elevator: 0)."""
+    limit = elevator_limit_rad(aircraft)
+    value = float(elevator_rad)
+    if not abs(value) <= limit:
+        why = "" if limit else f" ('{aircraft.name}' has no tail)"
+        raise SetpointError(f"field 'elevator_rad' = {elevator_rad!r} is outside the allowed range "
+                            f"[{-limit}, {limit}]{why}")
+    return value
 
 
 class SetpointSchedule:
@@ -139,13 +152,14 @@ class Simulator:
         self.env = self.field.environments(0.0)[:, 0]     # the last step's environment
         self.sim = SimState(0.0, state, 0.0)
         self.speeds = np.zeros(3)
+        self.elevator_rad = 0.0
         self._phi = None              # inflow angles, the kernel's (node) order
         self._pieces = None
         self._phi_rate = 0.0
         self._careful_steps_left = 0
         self._kernel_outputs = None   # the last accepted kernel step's outputs (ModelOutputs on demand)
         self._last_outputs: ModelOutputs = evaluate_model(self.aircraft, self.sim.state, self.speeds,
-                                                          environment=self._environment())
+                                                          environment=self._environment(), elevator_rad=0.0)
 
     def set_disturbance(self, disturbance: Disturbance):
         """From now on the world has ``disturbance``; its gust and turbulence times stay on the
@@ -161,8 +175,11 @@ class Simulator:
             self._kernel_outputs = None
         return self._last_outputs
 
-    def set_rotor_speeds(self, speeds_rad_s):
+    def set_rotor_speeds(self, speeds_rad_s, elevator_rad=None):
+        """The rotor speeds (and the elevator, if given) flown from the next step on."""
         self.speeds = validate_setpoint(speeds_rad_s, self.aircraft.limits.rotor_speed_max_rad_s)
+        if elevator_rad is not None:
+            self.elevator_rad = validate_elevator(elevator_rad, self.aircraft)
 
     def _environment(self):
         e = self.env
@@ -186,7 +203,7 @@ class Simulator:
     def _rhs(self, y):
         # the previous evaluation's inflow angles make each bracketed search start tight
         out = evaluate_model(self.aircraft, y[:6], self.speeds, phi_guess=self._phi_structured(),
-                             environment=self._environment())
+                             environment=self._environment(), elevator_rad=self.elevator_rad)
         self._phi = phi_vector(out.phi_rad)
         return np.append(out.derivative, out.power_w), out
 
@@ -241,34 +258,42 @@ class Simulator:
             hi.append(np.ravel(first_hi))
         return np.concatenate(lo), np.concatenate(hi)
 
-    def step_many(self, speeds_rad_s) -> None:
-        """len(speeds_rad_s) steps, step k flown at rotor speeds speeds_rad_s[k] (each row
-        validated as by set_rotor_speeds). The same steps as that many ``step`` calls, run
-        BATCH_STEPS at a time in one compiled call where they converge (the per-call Python
-        cost is then shared); ``last_outputs`` belong to the last step."""
+    def step_many(self, speeds_rad_s, elevator_rad=None) -> None:
+        """len(speeds_rad_s) steps, step k flown at rotor speeds speeds_rad_s[k] and elevator
+        elevator_rad[k] (None: the current elevator held), each validated as by
+        set_rotor_speeds. The same steps as that many ``step`` calls, run BATCH_STEPS at a
+        time in one compiled call where they converge (the per-call Python cost is then
+        shared); ``last_outputs`` belong to the last step."""
         speeds = np.asarray(speeds_rad_s, dtype=float).reshape(-1, 3)
         limit = self.aircraft.limits.rotor_speed_max_rad_s
         bad = ~(np.isfinite(speeds) & (speeds >= 0) & (speeds <= limit)).all(axis=1)
         if bad.any():
             validate_setpoint(speeds[np.argmax(bad)], limit)    # raises, naming the rotor and the range
+        if elevator_rad is None:
+            elevators = np.full(len(speeds), self.elevator_rad)
+        else:
+            elevators = np.broadcast_to(np.asarray(elevator_rad, dtype=float).ravel(), (len(speeds),))
+            bad = ~(np.abs(elevators) <= elevator_limit_rad(self.aircraft))
+            if bad.any():
+                validate_elevator(elevators[np.argmax(bad)], self.aircraft)     # raises, naming the range
         done = 0
         while done < len(speeds):
             if (self._batch is not None and self._phi is not None and len(speeds) - done >= BATCH_STEPS
                     and self._careful_steps_left == 0):
-                accepted = self._batch_steps(speeds[done:done + BATCH_STEPS])
+                accepted = self._batch_steps(speeds[done:done + BATCH_STEPS], elevators[done:done + BATCH_STEPS])
                 done += accepted
                 if accepted:
                     continue
-            self.speeds = speeds[done].copy()
+            self.speeds, self.elevator_rad = speeds[done].copy(), float(elevators[done])
             self.step()
             done += 1
 
-    def _batch_steps(self, speeds) -> int:
+    def _batch_steps(self, speeds, elevators) -> int:
         """Up to BATCH_STEPS steps in one call; returns how many converged (those are kept)."""
         kernel, so = self._batch, self._batch.out_slices
         t_start, field_state = self.sim.time_s, self.field.snapshot()
         envs = self._next_environments(BATCH_STEPS)
-        self._load_inputs(kernel, speeds.T.ravel(order="F"), envs.ravel(order="F"))
+        self._load_inputs(kernel, speeds.T.ravel(order="F"), envs.ravel(order="F"), elevators)
         self._load_pieces(kernel)
         out = kernel.run()
         n = BATCH_STEPS
@@ -289,7 +314,7 @@ class Simulator:
         if out[so["margin"]][last] < PIECES_REFRESH_MARGIN_RAD:
             self._pieces = None
         y_next = col("y_next", 7)
-        self.speeds = speeds[last].copy()
+        self.speeds, self.elevator_rad = speeds[last].copy(), float(elevators[last])
         self.sim = SimState(self.sim.time_s + accepted * self.step_s, y_next[:6], float(y_next[6]))
         self._kernel_outputs = None
         self._last_outputs = _model_outputs(out, so, last)
@@ -299,7 +324,7 @@ class Simulator:
         """The step by ``kernel``; False (state unchanged) when it did not converge, or, with
         ``cells``, when its start angles did not converge inside them."""
         inputs, si, so = kernel.inputs, kernel.in_slices, kernel.out_slices
-        self._load_inputs(kernel, self.speeds, self.env)
+        self._load_inputs(kernel, self.speeds, self.env, self.elevator_rad)
         for _ in range(2):      # a second try with the pieces where the first one ended
             self._load_pieces(kernel)
             out = kernel.run()
@@ -323,9 +348,9 @@ class Simulator:
             inputs[si["phi"]] = out[so["phi"]]
         return False
 
-    def _load_inputs(self, kernel, omega, env):
-        """State, rotor speeds and environments (one step's or a batch's), angles, dΦ/dt and h
-        into ``kernel``."""
+    def _load_inputs(self, kernel, omega, env, elevator):
+        """State, rotor speeds, environments and elevator (one step's or a batch's), angles,
+        dΦ/dt and h into ``kernel``."""
         inputs, si = kernel.inputs, kernel.in_slices
         y_in = inputs[si["y"]]
         y_in[:6], y_in[6] = self.sim.state, self.sim.energy_j
@@ -334,6 +359,7 @@ class Simulator:
         inputs[si["phi_rate"]] = self._phi_rate
         inputs[si["h"]] = self.step_s
         inputs[si["env"]] = env
+        inputs[si["elevator"]] = elevator
 
     def _load_pieces(self, kernel):
         """The polar pieces for the angles in ``kernel``'s input, computed when stale and

@@ -57,6 +57,8 @@ balance:                         # body axes from the CG: x forward, z down (mod
     elevator_effectiveness: 0.6  # GUAM alf_flaps.m: alpha + 0.6 delta
     elevator_limit_rad: 0.5236   # GUAM trim_helix.m: elevator within ±30 deg
     downwash_per_lift_coefficient: 0.0626   # 2 / (π A_wing), lifting-line far wake
+    elevator_rate_limit_rad_s: 1.0   # 57 deg/s, this config's choice for the optimizer: GUAM setupActuators.m
+                                     # rate-limits its elevator at 100 rad/s behind a 20 rad/s, ζ 0.7 actuator
 limits:
   lift_power_max_w: 103652       # paper Table 3
   cruise_power_max_w: 468300     # paper Table 3

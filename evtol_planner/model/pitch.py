@@ -34,6 +34,7 @@ class Tail:
     elevator_effectiveness: float  # τ = ∂α_t/∂δ_e
     elevator_limit_rad: float      # |δ_e| ≤ this
     downwash_per_lift_coefficient: float    # k_ε
+    elevator_rate_limit_rad_s: float = 1.0  # |dδ_e/dt| ≤ this (the optimizer's bound)
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,17 @@ class Balance:
     wing_pitching_moment_coefficient: float   # C_m,ac
     cruise_rotor_position_m: tuple  # (x, z) of its hub (thrust along body x)
     tail: Tail | None = None
+
+
+def tail_of(aircraft) -> Tail | None:
+    """The aircraft's horizontal tail, None without one."""
+    return None if aircraft.balance is None else aircraft.balance.tail
+
+
+def elevator_limit_rad(aircraft) -> float:
+    """|δ_e| ≤ this: the tail's limit, 0 for an aircraft without a tail (no elevator)."""
+    tail = tail_of(aircraft)
+    return 0.0 if tail is None else tail.elevator_limit_rad
 
 
 def pitching_moment_nm(position_m, force_x_n, force_z_n):

@@ -37,18 +37,19 @@ def rotor_groups(aircraft):
             (aircraft.cruise_rotor, slice(2 * n_l, 2 * n_l + n_c)))
 
 
-def _dynamics_outputs(aircraft, x, p, thrusts, powers, air=None):
+def _dynamics_outputs(aircraft, x, p, thrusts, powers, elevator, air=None):
     """ẋ (eqs 1–6 with eqs 19–21), α, L and the total power (eq 24) from one rotor of each
-    group's thrust and power (``air``: the air-relative body velocity, None in still air)."""
+    group's thrust and power (``air``: the air-relative body velocity, None in still air;
+    ``elevator``: δ_e, which only an aircraft with a tail feels, pitch.py)."""
     forces = RotorForces(*thrusts, *powers)
     xdot, extras = state_derivative(aircraft, [x[i] for i in range(6)], forces, mass_kg=p[0], ops=CASADI,
-                                    air_velocity_m_s=air)
+                                    air_velocity_m_s=air, elevator_rad=elevator)
     return {"xdot": ca.vertcat(*xdot), "alpha": extras["alpha_rad"], "lift": extras["lift_n"],
             "total_power": total_power_w(aircraft, forces)}
 
 
 def bem_node_function(aircraft, polar_pieces=False, environment=False) -> ca.Function:
-    """(state, omega[3], phi, p = [mass, R_lift, R_cruise]) → BEM_NODE_OUTPUTS: ẋ, P per
+    """(state, omega[3], phi, p = [mass, R_lift, R_cruise], elevator) → BEM_NODE_OUTPUTS: ẋ, P per
     rotor, the normalized BEM residuals R/√(V_tip² + V_x² + 1) (eq 14), α, L, T and Q per rotor,
     total power (eqs 1–6, 14–21). A table polar enters as a never-inlined spline call; with
     ``polar_pieces`` it is instead an input ``pieces`` of its exact local spline pieces
@@ -59,6 +60,7 @@ def bem_node_function(aircraft, polar_pieces=False, environment=False) -> ca.Fun
     groups = rotor_groups(aircraft)
     n_phi = groups[-1][1].stop
     x, omega, phi, p = ca.SX.sym("state", 6), ca.SX.sym("omega", 3), ca.SX.sym("phi", n_phi), ca.SX.sym("p", 3)
+    elevator = ca.SX.sym("elevator")
     pieces = ca.SX.sym("pieces", PIECE_ROWS * n_phi) if polar_pieces else None
     env = ca.SX.sym("env", len(ENVIRONMENT_FIELDS)) if environment else None
     rho = density_kg_m3(x[5], CASADI)
@@ -82,7 +84,7 @@ def bem_node_function(aircraft, polar_pieces=False, environment=False) -> ca.Fun
         torques.append(torque)
         powers.append(torque * om)     # P = QΩ
     mp = p if env is None else ca.vertcat(p[0] * env[2], p[1], p[2])
-    out = _dynamics_outputs(aircraft, x, mp, thrusts, powers, air)
+    out = _dynamics_outputs(aircraft, x, mp, thrusts, powers, elevator, air)
     out.update(power=ca.vertcat(*powers), residual=ca.vertcat(*residuals), thrust=ca.vertcat(*thrusts),
                torque=ca.vertcat(*torques))
     values = [out[name] for name in BEM_NODE_OUTPUTS]
@@ -91,13 +93,14 @@ def bem_node_function(aircraft, polar_pieces=False, environment=False) -> ca.Fun
         # …): common-subexpression elimination shares them in the simulator's kernel (1 sin,
         # 2 acos per station instead of 8, 4)
         values = ca.cse(values)
-    inputs = {"state": x, "omega": omega, "phi": phi, "p": p, **({"pieces": pieces} if polar_pieces else {}),
+    inputs = {"state": x, "omega": omega, "phi": phi, "p": p, "elevator": elevator,
+              **({"pieces": pieces} if polar_pieces else {}),
               **({"env": env} if env is not None else {})}
     return ca.Function("bem_node", list(inputs.values()), values, list(inputs), list(BEM_NODE_OUTPUTS))
 
 
 def map_node_function(aircraft, maps=None) -> ca.Function:
-    """(state, omega[3], p = [mass, R_lift, R_cruise], q = map data) → MAP_NODE_OUTPUTS: the
+    """(state, omega[3], p = [mass, R_lift, R_cruise], elevator, q = map data) → MAP_NODE_OUTPUTS: the
     model at one point with every rotor from its map (rotor_map.py), T = ρs²πR² c_T(ψ),
     Q = ρs²πR³ c_Q(ψ), P = QΩ, and P⁺ = Ω ρs²πR³ c_Q⁺(ψ) ≥ P (``upper_power``, what the power
     limits hold on). The coefficients enter as second-order Taylor models about ψ0 (q,
@@ -105,6 +108,7 @@ def map_node_function(aircraft, maps=None) -> ca.Function:
     current iterate. With ``maps`` (front, rear, cruise RotorMap) the splines themselves are
     called instead and there is no q (the paper's march: one symbolic graph)."""
     x, omega, p = ca.SX.sym("state", 6), ca.SX.sym("omega", 3), ca.SX.sym("p", 3)
+    elevator = ca.SX.sym("elevator")
     q = ca.SX.sym("q", MAP_DATA_ROWS * 3) if maps is None else None
     rho = density_kg_m3(x[5], CASADI)
     axial = rotor_axial_speeds_m_s(x[0], x[1])
@@ -125,10 +129,10 @@ def map_node_function(aircraft, maps=None) -> ca.Function:
         torques.append(torque)
         powers.append(torque * omega[i])     # P = QΩ
         upper_powers.append(torque_from_coefficient_nm(c_torque_upper, rho, s2, radius[i]) * omega[i])
-    out = _dynamics_outputs(aircraft, x, p, thrusts, powers)
+    out = _dynamics_outputs(aircraft, x, p, thrusts, powers, elevator)
     out.update(power=ca.vertcat(*powers), thrust=ca.vertcat(*thrusts), torque=ca.vertcat(*torques),
                upper_power=ca.vertcat(*upper_powers))
-    inputs = {"state": x, "omega": omega, "p": p, **({"q": q} if q is not None else {})}
+    inputs = {"state": x, "omega": omega, "p": p, "elevator": elevator, **({"q": q} if q is not None else {})}
     return ca.Function("map_node", list(inputs.values()), [out[n] for n in MAP_NODE_OUTPUTS], list(inputs),
                        list(MAP_NODE_OUTPUTS))
 

@@ -3,6 +3,7 @@
     0 ≤ P⁺_lift ≤ P_lift,max per rotor,  0 ≤ P⁺_cruise ≤ P_cruise,max   (on the upper power of
                                                                       the rotor map, ≥ P)
     0 ≤ Ω ≤ Ω_max,  |θ| ≤ θ_max,  |h − h_0| ≤ Δh                       (path)
+    |δ_e| ≤ δ_max,  |dδ_e/dt| ≤ δ̇_max,  q̇_f = 0                         (with a tail: transcriptions)
     x(0) = hover trim,  h_f = h_0,  q_f = 0,  ẋ_f ≥ V_f,  Ω_lift,f = 0    (ends)
 
 The altitude band is the paper code's: without it the optimum dives and climbs back, trading
@@ -17,11 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.pitch import elevator_limit_rad
 from ..request import initial_state
 from .layout import Layout
 
 DURATION_BOUNDS_S = (2.0, 60.0)
 CONTROL_MIN_RAD_S = -100.0
+ELEVATOR_KNOT_FACTOR = 2.0     # elevator control points within ±2 δ_max; the elevator at the points within ±δ_max
 REPLAN_BAND_MARGIN_M = 0.0     # spline control points may be negative; the speeds at the points may not
 
 
@@ -110,6 +113,12 @@ def variable_bounds(layout: Layout, aircraft, request, fractions=None):
     lo[s["controls"]], hi[s["controls"]] = CONTROL_MIN_RAD_S, lim.rotor_speed_max_rad_s
     lo[s["duration"]], hi[s["duration"]] = DURATION_BOUNDS_S
     lo[s["rotor_speeds"]], hi[s["rotor_speeds"]] = 0.0, lim.rotor_speed_max_rad_s
+    if layout.elevator:                                                          # |δ| ≤ δ_max at the points
+        limit = elevator_limit_rad(aircraft)
+        lo[s["elevator"]], hi[s["elevator"]] = -limit, limit
+        lo[s["elevator_controls"]], hi[s["elevator_controls"]] = -ELEVATOR_KNOT_FACTOR * limit, ELEVATOR_KNOT_FACTOR * limit
+        if request.initial_elevator_rad is not None:                             # a re-plan: no jump
+            lo[layout.index("elevator", 0, 0)] = hi[layout.index("elevator", 0, 0)] = request.initial_elevator_rad
     last = layout.points - 1
     hi[layout.index("rotor_speeds", np.arange(2), last)] = 0.0                   # Ω_lift,f = 0
     if request.initial_rotor_speeds_rad_s:                                       # a re-plan: no jump

@@ -20,6 +20,7 @@ import numpy as np
 from ..model.aircraft import Aircraft, hover_trim
 from ..model.atmosphere import density_kg_m3
 from ..model.bem import rotor_loads
+from ..model.pitch import tail_of
 from ..request import DEFAULT_INTERVALS, TRANSCRIPTIONS, PlanRequest, RequestError, initial_state
 from .constraints import DURATION_BOUNDS_S, variable_bounds
 from .ipopt import Solvers, progress_handler
@@ -55,6 +56,8 @@ class Solution:
     attempts: list                    # 'start: IPOPT status' of each attempt
     rotor_model: str = "map"
     multipliers: tuple = None         # (λ_z, λ_g) at the optimum, for a primal-dual warm start
+    elevator_rad: np.ndarray = None                  # (K,) with a tail, else None
+    elevator_control_points_rad: np.ndarray = None   # (N,) with a tail, else None
 
 
 class TransitionProblem:
@@ -71,7 +74,12 @@ class TransitionProblem:
         self.intervals = int(intervals or DEFAULT_INTERVALS[transcription])
         self.regularization = regularization
         fractions = self.scheme.evaluation_fractions(self.intervals)
-        self.layout = Layout(self.num_control_points, len(fractions), len(fractions) if self.scheme.has_states else 0)
+        elevator = tail_of(aircraft) is not None
+        if elevator and not self.scheme.has_states:
+            raise RequestError("transcription", transcription, "'collocation' or 'trapezoidal' for an aircraft with "
+                               "a tail (the paper's march carries no elevator)")
+        self.layout = Layout(self.num_control_points, len(fractions), len(fractions) if self.scheme.has_states else 0,
+                             elevator)
         self.rotor_model = RotorMapModel(aircraft, self.layout)
         self.fractions = fractions
         self.built = self.scheme.build(Setup(aircraft, self.layout, self.intervals, fractions, self.rotor_model,
@@ -120,7 +128,10 @@ class TransitionProblem:
         states[4] = np.concatenate([[0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(tau) * duration)])
         states[5] = req.altitude_m + (x0[5] - req.altitude_m) * (1 - tau)
         rotor_speeds = np.maximum(natural_spline_matrix(self.num_control_points, tau) @ controls.T, 0.0).T
-        return self.layout.pack(controls, duration, rotor_speeds, states if self.scheme.has_states else None)
+        elevator = None if req.initial_elevator_rad is None else np.full(len(tau), req.initial_elevator_rad)
+        knots = None if elevator is None else np.full(self.num_control_points, req.initial_elevator_rad)
+        return self.layout.pack(controls, duration, rotor_speeds, states if self.scheme.has_states else None,
+                                knots, elevator)
 
     def solve(self, request: PlanRequest, initial_z=None, on_progress=None, should_stop=None,
               fixed_control_points=None, policy=None, initial_multipliers=None, max_iterations=None) -> Solution:
@@ -159,15 +170,18 @@ class TransitionProblem:
         z = np.asarray(result["x"]).ravel()
         out = self.built.outputs(z, p)
         controls = np.asarray(out["controls"])
+        elevator_knots = out.get("elevator_controls")
         return Solution(
             request=req, status=str(stats.get("return_status", "unknown")), success=bool(stats.get("success", False)),
             iterations=iterations, build_time_s=self.build_time_s, solve_time_s=solve_time,
-            energy_j=out["energy_j"], regularization_j=self.regularization.value_j(controls, out["duration_s"]),
+            energy_j=out["energy_j"],
+            regularization_j=self.regularization.value_j(controls, out["duration_s"], elevator_knots),
             regularization=self.regularization, duration_s=out["duration_s"],
             control_points_rad_s=controls, time_s=out["fractions"] * out["duration_s"], states=out["states"],
             rotor_speed_rad_s=out["rotor_speeds"], power_w=out["power"], alpha_rad=out["alpha"], lift_n=out["lift"],
             z=z, attempts=attempts, rotor_model=self.rotor_model.name,
-            multipliers=(np.asarray(result["lam_x"]).ravel(), np.asarray(result["lam_g"]).ravel()))
+            multipliers=(np.asarray(result["lam_x"]).ravel(), np.asarray(result["lam_g"]).ravel()),
+            elevator_rad=out.get("elevator"), elevator_control_points_rad=elevator_knots)
 
     def shifted(self, solution: Solution, elapsed_s: float) -> np.ndarray:
         """z for the rest of ``solution`` (any grid of a state-carrying transcription) after
@@ -183,9 +197,13 @@ class TransitionProblem:
         states = resample(solution.states.T) if self.scheme.has_states else None
         if states is not None:
             states[4] -= states[4, 0]
-        controls = np.linalg.lstsq(natural_spline_matrix(self.num_control_points, self.fractions), speeds.T,
-                                   rcond=None)[0].T
-        return self.layout.pack(controls, remaining, speeds, states)
+        S = natural_spline_matrix(self.num_control_points, self.fractions)
+        controls = np.linalg.lstsq(S, speeds.T, rcond=None)[0].T
+        elevator = knots = None
+        if self.layout.elevator and solution.elevator_rad is not None:
+            elevator = resample(np.asarray(solution.elevator_rad)[None, :])[0]
+            knots = np.linalg.lstsq(S, elevator, rcond=None)[0]
+        return self.layout.pack(controls, remaining, speeds, states, knots, elevator)
 
     def warm_start_from(self, num_control_points: int, z) -> np.ndarray:
         """z for this problem from a solution of the same transcription and grid with
@@ -196,9 +214,11 @@ class TransitionProblem:
         z = np.asarray(z, dtype=float)
         if N_old == N:
             return z
-        old = Layout(N_old, self.layout.points, self.layout.state_points)
+        old = Layout(N_old, self.layout.points, self.layout.state_points, self.layout.elevator)
         if z.size != old.size:
             raise ValueError(f"warm start from N={N_old}: {z.size} variables, not this grid's")
         v = old.split(z)
-        controls = np.linalg.lstsq(natural_spline_matrix(N, self.fractions), v["rotor_speeds"].T, rcond=None)[0].T
-        return self.layout.pack(controls, v["duration"], v["rotor_speeds"], v["states"])
+        S = natural_spline_matrix(N, self.fractions)
+        controls = np.linalg.lstsq(S, v["rotor_speeds"].T, rcond=None)[0].T
+        knots = None if v["elevator"] is None else np.linalg.lstsq(S, v["elevator"], rcond=None)[0]
+        return self.layout.pack(controls, v["duration"], v["rotor_speeds"], v["states"], knots, v["elevator"])

@@ -2,27 +2,46 @@
 adaptive integrator (scipy solve_ivp, RK45/DOP853, rtol 1e-8) and compare with the plan."""
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..model.aircraft import Aircraft, evaluate_model
+from ..model.pitch import elevator_limit_rad
+from .pitch_hold import PitchHold
 from ..model.dynamics import ROTOR_GROUPS, STATE_NAMES, horizontal_speed_m_s, transition_efficiency
-from .splines import RotorSpeedSchedule
+from .splines import ControlSchedule
 
 
-def schedule_from_plan(plan: dict) -> RotorSpeedSchedule:
+def schedule_from_plan(plan: dict, aircraft: Aircraft | None = None) -> ControlSchedule:
+    """The plan's control splines; its elevator (a plan for an aircraft with a tail) within
+    ``aircraft``'s elevator limit."""
     cp = np.array([plan["control_points"][g] for g in ROTOR_GROUPS])
-    return RotorSpeedSchedule(plan["duration_s"], cp)
+    limit = np.inf if aircraft is None else elevator_limit_rad(aircraft)
+    return ControlSchedule(plan["duration_s"], cp, plan.get("elevator_control_points_rad"), limit)
 
 
 def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, rtol=1e-8, atol=1e-8,
-               output_times=None):
-    """Integrates [state, energy] under ``schedule(t)`` → dict in the plan's schema."""
+               output_times=None, pitch_hold: PitchHold | None = None, reference=None):
+    """Integrates [state, energy] under ``schedule(t)`` (and ``schedule.elevator_rad(t)``)
+    → dict in the plan's schema. With ``pitch_hold`` (an aircraft with a tail) the elevator
+    adds its feedback on the pitch errors against ``reference`` = (time_s, states (K × 6)) of
+    the plan, and the result reports the largest feedback (``pitch_hold``)."""
     last_phi = [None]
+    if pitch_hold is not None:
+        ref_t, ref_x = np.asarray(reference[0], dtype=float), np.asarray(reference[1], dtype=float)
+
+    def elevator(t, y):
+        planned = float(schedule.elevator_rad(t))
+        if pitch_hold is None:
+            return planned
+        plan_state = [np.interp(t, ref_t, ref_x[:, i]) for i in range(6)]
+        return pitch_hold.elevator_rad(aircraft, y, plan_state, planned)
 
     def rhs(t, y):
         # the previous evaluation's inflow angles start each bracketed search tight
-        out = evaluate_model(aircraft, y[:6], schedule(t), phi_guess=last_phi[0])
+        out = evaluate_model(aircraft, y[:6], schedule(t), phi_guess=last_phi[0], elevator_rad=elevator(t, y))
         last_phi[0] = out.phi_rad
         return np.append(out.derivative, out.power_w)
 
@@ -33,7 +52,11 @@ def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, r
         raise RuntimeError(f"re-simulation failed: {sol.message}")
     states = sol.y[:6].T
     speeds = schedule(sol.t)
-    outs = evaluate_model(aircraft, states, speeds)
+    flown = np.array([elevator(t, y) for t, y in zip(sol.t, states)])
+    outs = evaluate_model(aircraft, states, speeds, elevator_rad=flown)
+    hold = {} if pitch_hold is None else {"pitch_hold": {
+        **asdict(pitch_hold),
+        "max_feedback_elevator_rad": float(np.abs(flown - schedule.elevator_rad(sol.t)).max())}}
     energy = float(sol.y[6, -1])
     final = states[-1]
     return {
@@ -51,6 +74,8 @@ def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, r
         "power_w": {g: outs.rotor_power_w[:, i].tolist() for i, g in enumerate(ROTOR_GROUPS)},
         "alpha_rad": outs.alpha_rad.tolist(),
         "lift_n": outs.lift_n.tolist(),
+        **({"elevator_rad": flown.tolist()} if elevator_limit_rad(aircraft) else {}),
+        **hold,
         "config": {"name": aircraft.name, "mass_kg": aircraft.mass_kg},
     }
 

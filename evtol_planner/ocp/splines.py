@@ -13,11 +13,12 @@ def knot_fractions(num_control_points: int) -> np.ndarray:
     return np.linspace(0.0, 1.0, num_control_points)
 
 
-def natural_spline_matrix(num_control_points: int, fractions) -> np.ndarray:
-    """S with S[k, j] = value at fractions[k] of the natural cubic spline through e_j."""
+def natural_spline_matrix(num_control_points: int, fractions, derivative: int = 0) -> np.ndarray:
+    """S with S[k, j] = value (or its ``derivative``-th τ-derivative) at fractions[k] of the
+    natural cubic spline through e_j."""
     knots = knot_fractions(num_control_points)
     spline = CubicSpline(knots, np.eye(num_control_points), bc_type="natural", axis=0)
-    return spline(np.asarray(fractions, dtype=float))
+    return spline(np.asarray(fractions, dtype=float), derivative)
 
 
 def curvature_gram_matrix(num_control_points: int) -> np.ndarray:
@@ -34,19 +35,33 @@ def curvature_gram_matrix(num_control_points: int) -> np.ndarray:
     return second.T @ mass @ second
 
 
-class RotorSpeedSchedule:
-    """The three rotor-speed splines of a plan over time: evaluate(t) → (…, 3) rad/s, held at
-    the end values outside [0, T] and never negative (a spline may dip between knots)."""
+class ControlSchedule:
+    """A plan's controls over time: ``schedule(t)`` → the three rotor-speed splines (…, 3)
+    rad/s, held at the end values outside [0, T] and never negative (a spline may dip between
+    knots); ``schedule.elevator_rad(t)`` → the elevator's spline (the same knots), within
+    ±``elevator_limit_rad``, 0 without elevator control points."""
 
-    def __init__(self, duration_s: float, control_points_rad_s):
+    def __init__(self, duration_s: float, control_points_rad_s, elevator_control_points_rad=None,
+                 elevator_limit_rad: float = np.inf):
         self.duration_s = float(duration_s)
         self.control_points = np.asarray(control_points_rad_s, dtype=float)   # (3, N)
         self.knot_times_s = knot_fractions(self.control_points.shape[1]) * self.duration_s
         self._spline = CubicSpline(self.knot_times_s, self.control_points.T, bc_type="natural", axis=0)
+        self._elevator = None
+        self.elevator_limit_rad = float(elevator_limit_rad)
+        if elevator_control_points_rad is not None:
+            self._elevator = CubicSpline(self.knot_times_s, np.asarray(elevator_control_points_rad, dtype=float),
+                                         bc_type="natural")
 
     def __call__(self, time_s):
         t = np.clip(np.asarray(time_s, dtype=float), 0.0, self.duration_s)
         return np.maximum(self._spline(t), 0.0)
+
+    def elevator_rad(self, time_s):
+        t = np.clip(np.asarray(time_s, dtype=float), 0.0, self.duration_s)
+        if self._elevator is None:
+            return np.zeros_like(t)
+        return np.clip(self._elevator(t), -self.elevator_limit_rad, self.elevator_limit_rad)
 
 
 class TabulatedSchedule:
@@ -60,3 +75,6 @@ class TabulatedSchedule:
     def __call__(self, time_s):
         t = np.asarray(time_s, dtype=float)
         return np.stack([np.interp(t, self.time_s, self.speeds[:, i]) for i in range(3)], -1)
+
+    def elevator_rad(self, time_s):
+        return np.zeros_like(np.asarray(time_s, dtype=float))

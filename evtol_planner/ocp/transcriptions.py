@@ -18,8 +18,9 @@ import scipy.sparse as sp
 
 from ..model.backend import CASADI
 from ..model.dynamics import horizontal_speed_m_s
+from ..model.pitch import tail_of
 from .constraints import Constraints, final_speed_bounds_m_s, pitch_bounds_rad
-from .layout import SPEED_SCALE_RAD_S, STATE_SCALE, TIME_SCALE_S, Layout
+from .layout import ELEVATOR_SCALE_RAD, SPEED_SCALE_RAD_S, STATE_SCALE, TIME_SCALE_S, Layout
 from .regularization import ENERGY_SCALE_J
 from .rotor_models import RotorMapModel
 from .separable import MemoizedNumeric, SeparableNLP
@@ -66,21 +67,46 @@ class _Triplets:
 Y_STEP, Y_ENERGY, Y_LIFT_POWER, Y_CRUISE_POWER, Y_SPEED = 0, 6, 7, 9, 10
 
 
-def collocation_point_function(aircraft, node: ca.Function) -> ca.Function:
+def collocation_point_function(aircraft, node: ca.Function, elevator=False) -> ca.Function:
     """φ(w, p, q) = y, everything nonlinear the collocation needs at one point (the rest is
-    linear in z and y, see separable.py): w = [X/σ_x (6), Ω/σ_Ω (3), T/σ_T],
+    linear in z and y, see separable.py): w = [X/σ_x (6), Ω/σ_Ω (3), δ/σ_δ (with ``elevator``), T/σ_T],
     p = [mass, R_lift, R_cruise, 1/n], q = the rotor model's point data;
     y = [T·ẋ/(2n)/σ_x (6), T·P/n/σ_E, P⁺_lift,f/P_max, P⁺_lift,r/P_max, P⁺_cruise/P_max, ẋ]."""
-    w, p, q = ca.SX.sym("w", 10), ca.SX.sym("p", 4), ca.SX.sym("q", node.size1_in("q"))
+    width = 10 + int(elevator)
+    w, p, q = ca.SX.sym("w", width), ca.SX.sym("p", 4), ca.SX.sym("q", node.size1_in("q"))
     x = w[0:6] * ca.DM(STATE_SCALE)
-    duration = w[9] * TIME_SCALE_S
-    out = node(state=x, omega=w[6:9] * SPEED_SCALE_RAD_S, p=p[:3], q=q)
+    duration = w[width - 1] * TIME_SCALE_S
+    delta = w[9] * ELEVATOR_SCALE_RAD if elevator else 0.0
+    out = node(state=x, omega=w[6:9] * SPEED_SCALE_RAD_S, p=p[:3], q=q, elevator=delta)
     lim, upper = aircraft.limits, out["upper_power"]
     y = ca.vertcat(duration * out["xdot"] * p[3] / 2 / ca.DM(STATE_SCALE),
                    duration * out["total_power"] * p[3] / ENERGY_SCALE_J,
                    upper[0] / lim.lift_power_max_w, upper[1] / lim.lift_power_max_w, upper[2] / lim.cruise_power_max_w,
                    horizontal_speed_m_s(x[0], x[1], x[2], CASADI))
     return ca.Function("map_point", [w, p, q], [y], ["w", "p", "q"], ["y"])
+
+
+def elevator_rows(g: Constraints, A: _Triplets, lay: Layout, aircraft, fractions):
+    """The elevator's spline and rate rows, linear in z: δ(τ_k) = S c_δ, and its rate limit
+    |dδ/dt| = |S' c_δ| / T ≤ δ̇_max at every point, as −∞ < S' c_δ − δ̇_max T ≤ 0 and
+    0 ≤ S' c_δ + δ̇_max T < ∞ (S' the splines' τ-derivative)."""
+    N, M = lay.control_points, lay.points
+    S = natural_spline_matrix(N, fractions)
+    dS = natural_spline_matrix(N, fractions, derivative=1)
+    rate = tail_of(aircraft).elevator_rate_limit_rad_s
+    r0 = g.add("elevator_spline", M, 0.0, 0.0)
+    r1 = g.add("elevator_rate_upper", M, -np.inf, 0.0)
+    r2 = g.add("elevator_rate_lower", M, 0.0, np.inf)
+    duration = lay.slices["duration"].start
+    for k in range(M):
+        A.add(r0 + k, lay.index("elevator", 0, k), 1.0)
+        for j in range(N):
+            col = lay.index("elevator_controls", 0, j)
+            A.add(r0 + k, col, -S[k, j])
+            A.add(r1 + k, col, dS[k, j]), A.add(r2 + k, col, dS[k, j])
+        # rows in units of z: c_δ = σ_δ z, T = σ_T z_T, divided through by σ_δ
+        A.add(r1 + k, duration, -rate * TIME_SCALE_S / ELEVATOR_SCALE_RAD)
+        A.add(r2 + k, duration, rate * TIME_SCALE_S / ELEVATOR_SCALE_RAD)
 
 
 @dataclass(frozen=True)
@@ -106,7 +132,7 @@ class CollocationScheme:
     def build(self, setup: Setup) -> BuiltNLP:
         ac, lay, n = setup.aircraft, setup.layout, setup.intervals
         N, M, stride = lay.control_points, lay.points, self.points_per_interval
-        point = collocation_point_function(ac, setup.rotor_model.node)
+        point = collocation_point_function(ac, setup.rotor_model.node, lay.elevator)
         ny = point.size1_out(0)
         g, A, B = Constraints(), _Triplets(), _Triplets()
         r0 = g.add("dynamics", 6 * n * len(self.defects), 0.0, 0.0)
@@ -125,12 +151,18 @@ class CollocationScheme:
                 A.add(r0 + 3 * k + i, lay.index("rotor_speeds", i, k), 1.0)
                 for j in range(N):
                     A.add(r0 + 3 * k + i, lay.index("controls", i, j), -S[k, j])
+        if lay.elevator:
+            elevator_rows(g, A, lay, ac, setup.fractions)
         r0 = g.add("lift_power", 2 * M, 0.0, 1.0)
         r1 = g.add("cruise_power", M, 0.0, 1.0)
         for k in range(M):
             B.add(r0 + 2 * k, k * ny + Y_LIFT_POWER, 1.0), B.add(r0 + 2 * k + 1, k * ny + Y_LIFT_POWER + 1, 1.0)
             B.add(r1 + k, k * ny + Y_CRUISE_POWER, 1.0)
         B.add(g.add("final_speed", 1, lambda req: final_speed_bounds_m_s(req)[0], np.inf), (M - 1) * ny + Y_SPEED, 1.0)
+        if lay.elevator:
+            # q̇_f = 0: the plan ends trimmed in pitch (its y row is T q̇/(2n)/σ_q). Without a
+            # tail it holds already: the stopped lift rotors leave no moment (M_a = 0)
+            B.add(g.add("final_pitch_acceleration", 1, 0.0, 0.0), (M - 1) * ny + Y_STEP + 3, 1.0)
         quadrature = self.quadrature_weights(n)
         weights = np.zeros(ny * M)
         weights[Y_ENERGY::ny] = quadrature
@@ -149,13 +181,15 @@ class CollocationScheme:
         def outputs(z, p):
             z, p = np.asarray(z, dtype=float).ravel(), np.asarray(p, dtype=float).ravel()
             v = lay.split(z)
+            elevator = np.zeros(M) if v["elevator"] is None else v["elevator"]
             out = model.node.map(M)(state=v["states"], omega=v["rotor_speeds"], p=np.tile(p[:3, None], (1, M)),
-                                    q=model.point_data(z, p))
+                                    q=model.point_data(z, p), elevator=elevator[None, :])
             out = {k: np.asarray(val) for k, val in out.items()}
             return {"energy_j": float(v["duration"] / n * out["total_power"].ravel() @ quadrature),
                     "duration_s": float(v["duration"]), "controls": v["controls"], "fractions": setup.fractions,
                     "states": v["states"].T, "rotor_speeds": v["rotor_speeds"].T, "power": out["power"].T,
-                    "alpha": out["alpha"].ravel(), "lift": out["lift"].ravel()}
+                    "alpha": out["alpha"].ravel(), "lift": out["lift"].ravel(),
+                    "elevator_controls": v["elevator_controls"], "elevator": v["elevator"]}
 
         return BuiltNLP(separable.nlp, separable.options(), g, outputs, keep_alive=(separable, data))
 

@@ -1,5 +1,6 @@
 # A minimum-energy transition: summary, time series at every transcription node,
-# and the spline control points of the three rotor-speed controls.
+# and the spline control points of the three rotor-speed controls (and of the elevator, with a tail:
+# both elevator arrays are empty without one).
 std_msgs/Header header
 string status             # IPOPT return status, e.g. Solve_Succeeded
 bool success
@@ -31,3 +32,5 @@ float64[] control_time_s
 float64[] lift_front_control_points_rad_s
 float64[] lift_rear_control_points_rad_s
 float64[] cruise_control_points_rad_s
+float64[] elevator_rad
+float64[] elevator_control_points_rad

@@ -1,0 +1,49 @@
+"""A pitch stability augmentation for re-simulating plans of an aircraft that is unstable in
+pitch (the GUAM lift+cruise with its CG behind the neutral point, docs/model.md).
+
+Flown open loop, such a plan diverges from any model difference however small: the rotor
+maps agree with the BEM to about 1e-6, and the pitch error still grows e-fold in about a
+second once the tail has dynamic pressure. A real aircraft flies with a stability
+augmentation, and so does the re-simulation that checks the plan: the elevator adds
+
+    δ_fb = (I_yy / M_δ) (ω² (θ_plan − θ) + 2 ζ ω (q_plan − q)),     M_δ = x_t q̄_t S_t a_t τ
+
+to the plan's δ_e, within ±δ_max. M_δ is the elevator's pitching moment per radian (the tail
+lift's τ a_t q̄_t S_t at the tail's lever arm x_t, pitch.py; negative: trailing edge down
+pitches the nose down), evaluated at no less than ``min_speed_m_s`` so that the gain stays
+finite near hover, where the tail has no authority and the lift rotors' differential thrust
+(the plan's) holds pitch. The error dynamics are then second order with ω and ζ wherever the
+elevator is not saturated. How much δ_fb the flight needs measures how well the plan holds
+pitch by itself (the re-simulation reports its largest value).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.atmosphere import density_kg_m3
+from ..model.pitch import tail_of
+
+
+@dataclass(frozen=True)
+class PitchHold:
+    frequency_rad_s: float = 3.0      # ω of the pitch-error dynamics
+    damping_ratio: float = 0.8        # ζ
+    min_speed_m_s: float = 15.0       # M_δ at no less than this airspeed
+
+    def elevator_moment_nm_per_rad(self, aircraft, state) -> float:
+        """M_δ = x_t · ½ρV² S_t a_t τ at the state's airspeed (at least ``min_speed_m_s``)."""
+        tail = tail_of(aircraft)
+        speed_sq = max(float(state[0]) ** 2 + float(state[1]) ** 2, self.min_speed_m_s**2)
+        dynamic_pressure = 0.5 * float(density_kg_m3(state[5])) * speed_sq
+        return (tail.position_m[0] * dynamic_pressure * tail.surface.area_m2 * tail.surface.lift_slope_per_rad
+                * tail.elevator_effectiveness)
+
+    def elevator_rad(self, aircraft, state, plan_state, plan_elevator_rad: float) -> float:
+        """The plan's elevator plus δ_fb (module docstring), within the tail's limit."""
+        w, z = self.frequency_rad_s, self.damping_ratio
+        wanted = w**2 * (plan_state[2] - state[2]) + 2 * z * w * (plan_state[3] - state[3])     # rad/s²
+        feedback = aircraft.pitch_inertia_kg_m2 * wanted / self.elevator_moment_nm_per_rad(aircraft, state)
+        limit = tail_of(aircraft).elevator_limit_rad
+        return float(np.clip(plan_elevator_rad + feedback, -limit, limit))
