@@ -292,7 +292,7 @@ class Guidance:
         that runs it elsewhere (the planner node's worker process); default: here."""
         t0 = time.perf_counter()
         try:
-            elevator = float(self.reference.elevator_rad(t_s)) if self.pitch_hold is not None else None
+            elevator = float(self.reference.elevator_rad(t_s)) if tail_of(self.aircraft) is not None else None
             req = self.replan_request(state, self.reference.speeds(t_s), elevator)
             args = (req, self.reference.solution, t_s - self.reference.start_s, self._multipliers, max_iterations)
             status, ok, iterations, sol = (solver(*args) if solver is not None

@@ -82,6 +82,14 @@ def initial_state(request: PlanRequest, aircraft):
             0.0, request.altitude_m + request.initial_altitude_offset_m]
 
 
+def check_transcription(transcription: str, aircraft):
+    """Raises RequestError where ``aircraft`` cannot be planned by ``transcription``: the
+    paper's march carries no elevator, so an aircraft with a tail needs collocation."""
+    if transcription == "paper" and elevator_limit_rad(aircraft):
+        raise RequestError("transcription", transcription, "'collocation' or 'trapezoidal' for an aircraft with a "
+                           "tail (the paper's march carries no elevator)")
+
+
 def resolve_request(request: PlanRequest, aircraft) -> PlanRequest:
     """Validates every field and fills the defaults from ``aircraft``; raises RequestError
     naming the field."""
@@ -118,9 +126,7 @@ def resolve_request(request: PlanRequest, aircraft) -> PlanRequest:
                                  or not abs(elevator) <= limit):
         raise RequestError("initial_elevator_rad", elevator, f"None or [{-limit}, {limit}]"
                            + ("" if limit else f" ('{aircraft.name}' has no tail)"))
-    if transcription == "paper" and elevator_limit_rad(aircraft):
-        raise RequestError("transcription", transcription, "'collocation' or 'trapezoidal' for an aircraft with a "
-                           "tail (the paper's march carries no elevator)")
+    check_transcription(transcription, aircraft)
     if transcription == "paper" and (speeds or any(values[n] for n in INITIAL_STATE_RANGES)):
         raise RequestError("transcription", transcription, "'collocation' or 'trapezoidal' when planning from a "
                            "state other than hover (the paper's march starts from hover)")

@@ -71,6 +71,9 @@ def test_request_checks_the_initial_elevator(guam):
         resolve_request(PlanRequest(initial_elevator_rad=0.1), load_aircraft())
     with pytest.raises(RequestError, match="transcription"):
         resolve_request(PlanRequest(transcription="paper"), guam)
+    from evtol_planner.ocp.problem import TransitionProblem
+    with pytest.raises(RequestError, match="march carries no elevator"):       # built directly, too
+        TransitionProblem(guam, transcription="paper")
 
 
 def test_simulator_flies_the_elevator_as_the_numeric_model(guam):

@@ -100,14 +100,9 @@ class Layout:
         """Position in z of entry ``row`` of ``block`` at ``point`` (a knot for the controls)."""
         return self.slices[block].start + ROWS[block] * np.asarray(point) + np.asarray(row)
 
-    @property
-    def point_width(self) -> int:
-        """Entries of a point's w_k: 10, 11 with the elevator."""
-        return 10 + int(self.elevator)
-
     def point_index(self) -> np.ndarray:
-        """(point_width × M) positions in z of each point's w_k = [X_k (6), Ω_k (3), δ_k (with
-        a tail), T] (collocation)."""
+        """(10 × M, 11 × M with the elevator) positions in z of each point's w_k = [X_k (6),
+        Ω_k (3), δ_k (with a tail), T] (collocation)."""
         k = np.arange(self.points)
         rows = [self.index("states", np.arange(6)[:, None], k[None, :]),
                 self.index("rotor_speeds", np.arange(3)[:, None], k[None, :])]

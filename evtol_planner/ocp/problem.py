@@ -21,7 +21,8 @@ from ..model.aircraft import Aircraft, hover_trim
 from ..model.atmosphere import density_kg_m3
 from ..model.bem import rotor_loads
 from ..model.pitch import tail_of
-from ..request import DEFAULT_INTERVALS, TRANSCRIPTIONS, PlanRequest, RequestError, initial_state
+from ..request import (DEFAULT_INTERVALS, TRANSCRIPTIONS, PlanRequest, RequestError, check_transcription,
+                       initial_state)
 from .constraints import DURATION_BOUNDS_S, variable_bounds
 from .ipopt import Solvers, progress_handler
 from .layout import SPEED_SCALE_RAD_S, Layout
@@ -74,12 +75,9 @@ class TransitionProblem:
         self.intervals = int(intervals or DEFAULT_INTERVALS[transcription])
         self.regularization = regularization
         fractions = self.scheme.evaluation_fractions(self.intervals)
-        elevator = tail_of(aircraft) is not None
-        if elevator and not self.scheme.has_states:
-            raise RequestError("transcription", transcription, "'collocation' or 'trapezoidal' for an aircraft with "
-                               "a tail (the paper's march carries no elevator)")
+        check_transcription(transcription, aircraft)
         self.layout = Layout(self.num_control_points, len(fractions), len(fractions) if self.scheme.has_states else 0,
-                             elevator)
+                             tail_of(aircraft) is not None)
         self.rotor_model = RotorMapModel(aircraft, self.layout)
         self.fractions = fractions
         self.built = self.scheme.build(Setup(aircraft, self.layout, self.intervals, fractions, self.rotor_model,

@@ -10,8 +10,9 @@ E can have T 0.4 s and rotor-speed profiles several percent apart). The objectiv
 
 the splines' bending energy (exact for natural cubic splines: splines.curvature_gram_matrix),
 which among controls of nearly equal energy picks the smoothest, and a pull towards the
-shorter transition; with a tail, the elevator's bending energy likewise. The weights are small enough that E moves by less than 0.01 % on the
-nominal plans (docs/model.md); plans report R beside E, and E never includes it.
+shorter transition; with a tail, the elevator's bending energy likewise. The weights are small
+enough that E moves by less than 0.01 % on the nominal plans (docs/model.md); plans report R
+beside E, and E never includes it.
 """
 from __future__ import annotations
 
