@@ -25,8 +25,9 @@ def _spin_for(node, seconds, cond=lambda: False):
 
 
 @pytest.fixture()
-def peer(tmp_path):
-    """A sim node process (200 Hz, setpoint timeout 0.5 s) and a peer node subscribed to what it says."""
+def peer(tmp_path, request):
+    """A sim node process (200 Hz, setpoint timeout 0.5 s; more ``--ros-args`` by indirect
+    parametrization) and a peer node subscribed to what it says."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -35,7 +36,8 @@ def peer(tmp_path):
 
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     log = open(tmp_path / "sim.log", "w")
-    sim = subprocess.Popen([str(BIN / "evtol-sim-node"), "--ros-args", "-p", "setpoint_timeout_s:=0.5"],
+    extra = list(getattr(request, "param", []))
+    sim = subprocess.Popen([str(BIN / "evtol-sim-node"), "--ros-args", "-p", "setpoint_timeout_s:=0.5", *extra],
                            stdout=log, stderr=subprocess.STDOUT)
     rclpy.init()
     node = rclpy.create_node("sim_peer")
@@ -99,7 +101,7 @@ def test_bad_setpoints_are_rejected_reported_and_never_flown(peer):
     pub.publish(_hover())
     assert _spin_for(node, 10, lambda: len(got["rotors"]) > 20)
     bad = [("lift_front_rad_s", math.nan), ("lift_rear_rad_s", math.inf), ("cruise_rad_s", -1.0),
-           ("lift_front_rad_s", 1e6), ("plan_time_s", math.nan)]
+           ("lift_front_rad_s", 1e6), ("plan_time_s", math.nan), ("elevator_rad", 0.1)]   # no tail: only 0
     for field, value in bad:
         msg = _hover()
         setattr(msg, field, value)
@@ -108,13 +110,40 @@ def test_bad_setpoints_are_rejected_reported_and_never_flown(peer):
     assert _spin_for(node, 10, lambda: len(errors()) == len(bad)), _messages(got)
     for (field, _), text in zip(bad, errors()):
         assert f"field '{field}'" in text
-        if field != "plan_time_s":
+        if field == "elevator_rad":
+            assert "allowed range [-0.0, 0.0]" in text and "has no tail" in text
+        elif field != "plan_time_s":
             assert "allowed range [0, " in text
     n = len(got["rotors"])
     assert _spin_for(node, 5, lambda: len(got["rotors"]) > n + 100)      # still flying
     recent = got["rotors"][-50:]
-    assert all(r.lift_front_speed_rad_s == 100.0 and r.cruise_speed_rad_s == 50.0 for r in recent)
+    assert all(r.lift_front_speed_rad_s == 100.0 and r.cruise_speed_rad_s == 50.0 and r.elevator_rad == 0.0
+               for r in recent)
     assert all(math.isfinite(s.u_m_s) and math.isfinite(s.h_m) for s in got["state"])
+    assert sim.poll() is None
+
+
+GUAM = Path(__file__).resolve().parents[1] / "evtol_planner" / "configs" / "lift_plus_cruise_guam.yaml"
+
+
+@pytest.mark.parametrize("peer", [["-p", f"config:={GUAM}"]], indirect=True)
+def test_elevator_setpoints_are_flown_reported_and_range_checked(peer):
+    """With a tail the sim flies the setpoint's elevator and reports it on sim/rotors; one
+    beyond ±30° is rejected, naming the field and its range, and the last good one is held."""
+    node, pub, got, sim, _ = peer
+    msg = _hover()
+    msg.elevator_rad = 0.2
+    pub.publish(msg)
+    assert _spin_for(node, 10, lambda: len(got["rotors"]) > 20 and got["rotors"][-1].elevator_rad == 0.2)
+    msg = _hover()
+    msg.elevator_rad = 0.7
+    pub.publish(msg)
+    errors = lambda: [m for _, level, m, _ in _messages(got) if level == 2 and "setpoint rejected" in m]
+    assert _spin_for(node, 10, lambda: len(errors()) == 1), _messages(got)
+    assert "field 'elevator_rad' = 0.7 is outside the allowed range [-0.5236, 0.5236]" in errors()[0]
+    n = len(got["rotors"])
+    assert _spin_for(node, 5, lambda: len(got["rotors"]) > n + 50)
+    assert all(r.elevator_rad == 0.2 for r in got["rotors"][-50:])
     assert sim.poll() is None
 
 
