@@ -9,6 +9,7 @@ import numpy as np
 
 from .io import atomic_path
 from .model.dynamics import ROTOR_GROUPS
+from .model.pitch import elevator_limit_rad
 
 GROUP_LABELS = {"lift_front": "front lift", "lift_rear": "rear lift", "cruise": "cruise"}
 STATE_PANELS = [("u_m_s", "u [m/s]", 1.0), ("w_m_s", "w [m/s]", 1.0), ("theta_rad", "θ [deg]", 180 / np.pi),
@@ -77,7 +78,20 @@ def plot_plan(plan: dict, aircraft, path, overlay: dict | None = None, overlay_l
     axes[2, 2].set_ylabel("α [deg]")
     axes[3, 2].set_ylabel("wing lift L [kN]")
     _authority_panels(axes[4, 0], axes[4, 1], plan, aircraft)
-    axes[4, 2].axis("off")
+    if plan.get("elevator_rad") is not None:
+        for data, ls, name in styles:
+            if data.get("elevator_rad") is not None:
+                t, d = _series(data, "elevator_rad")
+                axes[4, 2].plot(t[:len(d)], np.degrees(d), ls, label=name)
+        limit = np.degrees(elevator_limit_rad(aircraft))
+        axes[4, 2].axhline(limit, color="k", lw=0.8, ls=":")
+        axes[4, 2].axhline(-limit, color="k", lw=0.8, ls=":")
+        tk = np.linspace(0.0, plan["duration_s"], len(plan["elevator_control_points_rad"]))
+        axes[4, 2].plot(tk, np.degrees(plan["elevator_control_points_rad"]), "o", ms=3, color="k")
+        axes[4, 2].set_ylabel("elevator δ_e [deg]")
+        axes[4, 2].legend(fontsize=7)
+    else:
+        axes[4, 2].axis("off")
     axes[3, 0].axis("off")
     axes[3, 0].text(0.0, 0.9, "\n".join(_summary_lines(plan, overlay)), va="top", family="monospace", fontsize=9)
     for ax in axes.flat:

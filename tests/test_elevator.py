@@ -204,3 +204,19 @@ def test_plan_message_carries_the_elevator(guam_plan, guam):
     assert back["elevator_control_points_rad"] == pytest.approx(plan["elevator_control_points_rad"])
     from evtol_msgs.msg import RotorSpeedSetpoint
     assert RotorSpeedSetpoint().elevator_rad == 0.0        # an old stream without it: 0
+
+
+def test_plan_plot_has_an_elevator_panel(guam_plan, guam, tmp_path, monkeypatch):
+    import matplotlib.figure
+    from evtol_planner.plan import plan_from_solution
+    from evtol_planner.plots import plot_plan
+    _, _, sol = guam_plan
+    seen, original = [], matplotlib.figure.Figure.savefig
+
+    def spy(fig, *args, **kwargs):
+        seen.extend(ax.get_ylabel() for ax in fig.axes)
+        return original(fig, *args, **kwargs)
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", spy)
+    path = plot_plan(plan_from_solution(sol, guam), guam, tmp_path / "p.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "elevator δ_e [deg]" in seen
