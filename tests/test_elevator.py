@@ -144,6 +144,9 @@ def test_pitch_hold_gain_from_the_tail(guam):
     assert hold.elevator_rad(guam, state, [40, 0, 5.0, 0, 0, 0], 0.0) == pytest.approx(-tail.elevator_limit_rad)
     hover = [0.5, 0.0, 0.0, 0.0, 0.0, 0.0]                # the gain is capped below min_speed
     assert hold.elevator_moment_nm_per_rad(guam, hover) == pytest.approx(m_delta * 100.0 / 1600.0, rel=1e-6)
+    slow = [5.0, 0.0, 0.05, 0.0, 0.0, 0.0]                # … and the feedback fades in as V²/V_h²
+    full = guam.pitch_inertia_kg_m2 * (4.0 * 0.01 + 2.0 * 0.02) / (m_delta * 100.0 / 1600.0)
+    assert hold.elevator_rad(guam, slow, [5.0, 0.0, 0.06, 0.02, 0.0, 0.0], 0.0) == pytest.approx(0.25 * full, rel=1e-6)
 
 
 def test_guam_plan_uses_the_elevator_within_its_bounds_and_rate(guam, guam_plan):

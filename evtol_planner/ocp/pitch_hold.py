@@ -8,13 +8,15 @@ augmentation, and so does the re-simulation that checks the plan: the elevator a
 
     δ_fb = (I_yy / M_δ) (ω² (θ_plan − θ) + 2 ζ ω (q_plan − q)),     M_δ = x_t q̄_t S_t a_t τ
 
-to the plan's δ_e, within ±δ_max. M_δ is the elevator's pitching moment per radian (the tail
-lift's τ a_t q̄_t S_t at the tail's lever arm x_t, pitch.py; negative: trailing edge down
-pitches the nose down), evaluated at no less than ``min_speed_m_s`` so that the gain stays
-finite near hover, where the tail has no authority and the lift rotors' differential thrust
-(the plan's) holds pitch. The error dynamics are then second order with ω and ζ wherever the
-elevator is not saturated. How much δ_fb the flight needs measures how well the plan holds
-pitch by itself (the re-simulation reports its largest value).
+to the plan's δ_e, within ±δ_max, above ``min_speed_m_s`` (V_h). M_δ is the elevator's
+pitching moment per radian (the tail lift's τ a_t q̄_t S_t at the tail's lever arm x_t,
+pitch.py; negative: trailing edge down pitches the nose down). Below V_h the feedback fades
+in with the tail's dynamic pressure, δ_fb · V²/V_h²: near hover the tail has no authority,
+the lift rotors' differential thrust (the plan's) holds pitch, and the instability the hold
+is for grows with q̄ too. V_h = 25 m/s is about where the GUAM plan hands pitch control from
+the rotors to the elevator. Above it the error dynamics are second order with ω and ζ
+wherever the elevator is not saturated. How much δ_fb the flight needs measures how well the
+plan holds pitch by itself (the re-simulation reports its largest value).
 """
 from __future__ import annotations
 
@@ -30,7 +32,7 @@ from ..model.pitch import tail_of
 class PitchHold:
     frequency_rad_s: float = 3.0      # ω of the pitch-error dynamics
     damping_ratio: float = 0.8        # ζ
-    min_speed_m_s: float = 15.0       # M_δ at no less than this airspeed
+    min_speed_m_s: float = 25.0       # V_h: full feedback from this airspeed, faded in below it
 
     def elevator_moment_nm_per_rad(self, aircraft, state) -> float:
         """M_δ = x_t · ½ρV² S_t a_t τ at the state's airspeed (at least ``min_speed_m_s``)."""
@@ -44,6 +46,7 @@ class PitchHold:
         """The plan's elevator plus δ_fb (module docstring), within the tail's limit."""
         w, z = self.frequency_rad_s, self.damping_ratio
         wanted = w**2 * (plan_state[2] - state[2]) + 2 * z * w * (plan_state[3] - state[3])     # rad/s²
-        feedback = aircraft.pitch_inertia_kg_m2 * wanted / self.elevator_moment_nm_per_rad(aircraft, state)
+        fade = min(1.0, (float(state[0]) ** 2 + float(state[1]) ** 2) / self.min_speed_m_s**2)
+        feedback = fade * aircraft.pitch_inertia_kg_m2 * wanted / self.elevator_moment_nm_per_rad(aircraft, state)
         limit = tail_of(aircraft).elevator_limit_rad
         return float(np.clip(plan_elevator_rad + feedback, -limit, limit))
