@@ -321,6 +321,8 @@ def build_parser():
     u.add_argument("--physics-rate-hz", type=float, default=200.0)
     u.add_argument("--final-speed-m-s", type=float, default=0.0)
     u.add_argument("--config", default="")
+    u.add_argument("--namespace", default="/", help="the aircraft's ROS namespace: planner, sim and recorder and all "
+                   "their names move under it (e.g. /ac1; two runs with two namespaces share one ROS domain)")
     u.add_argument("--intervals", type=int, default=0)
     u.add_argument("--fly-seconds", type=float, default=0.0, help="stop flying after this much plan time (0 = whole plan)")
     u.add_argument("--spawn", action="store_true", help="open a Rerun viewer instead of writing the .rrd")

@@ -1,11 +1,11 @@
 """``planner`` node: a thin ROS 2 shell over the optimizer (evtol_planner.ocp).
 
-Action /planner/plan_transition and service /planner/plan solve in a worker thread (IPOPT
-releases the GIL), the latest plan is latched on /planner/plan, and an executed plan streams
-/planner/rotor_setpoints in real time. What is streamed is the guidance policy's
-(evtol_planner.guidance): the plan's splines open loop; closed loop, the splines plus its
-tracking law on /sim/state, and its re-plans at ``replan_rate_hz``, each published on
-/planner/plan as it takes effect. A closed-loop goal stays active while it flies, with a
+Action planner/plan_transition and service planner/plan solve in a worker thread (IPOPT
+releases the GIL), the latest plan is latched on planner/latest_plan, and an executed plan
+streams planner/rotor_setpoints in real time (names relative to the node's namespace,
+names.py). What is streamed is the guidance policy's (evtol_planner.guidance): the plan's
+splines open loop; closed loop, the splines plus its tracking law on sim/state, and its
+re-plans at ``replan_rate_hz``, each published on planner/latest_plan as it takes effect. A closed-loop goal stays active while it flies, with a
 feedback message per re-plan; cancelling it stops the re-plans and holds the last setpoint."""
 from __future__ import annotations
 
@@ -27,6 +27,7 @@ from evtol_msgs.action import PlanTransition as PlanTransitionAction
 from evtol_msgs.msg import AircraftState, RotorSpeedSetpoint, TransitionPlan
 from evtol_msgs.srv import PlanTransition as PlanTransitionSrv
 
+from . import names
 from .config import load_aircraft
 from .ocp.cache import ProblemCache
 from .request import PlanRequest, RequestError, resolve_request
@@ -65,18 +66,18 @@ class PlannerNode(Node):
         self.cache = ProblemCache(self.aircraft)
         self.group = ReentrantCallbackGroup()
         self.busy = threading.Lock()
-        self.plan_pub = self.create_publisher(TransitionPlan, "/planner/plan", LATCHED)
-        self.setpoint_pub = self.create_publisher(RotorSpeedSetpoint, "/planner/rotor_setpoints", 100)
+        self.plan_pub = self.create_publisher(TransitionPlan, names.LATEST_PLAN, LATCHED)
+        self.setpoint_pub = self.create_publisher(RotorSpeedSetpoint, names.ROTOR_SETPOINTS, 100)
         self.latest_plan = None
         self.latest_solution = None    # (request, Solution) of the latest plan, for planner/execute
         self.execution = None          # (Guidance, wall start) while a plan is streamed
         self.latest_state, self.latest_state_wall = None, 0.0     # the latest sim/state and when it arrived
-        self.create_subscription(AircraftState, "/sim/state", self.on_state, 10, callback_group=self.group)
-        self._action = ActionServer(self, PlanTransitionAction, "/planner/plan_transition", execute_callback=self.on_execute,
+        self.create_subscription(AircraftState, names.SIM_STATE, self.on_state, 10, callback_group=self.group)
+        self._action = ActionServer(self, PlanTransitionAction, names.PLAN_ACTION, execute_callback=self.on_execute,
                                     goal_callback=self.on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
                                     callback_group=self.group)
-        self.create_service(PlanTransitionSrv, "/planner/plan", self.on_plan_service, callback_group=self.group)
-        self.create_service(Trigger, "/planner/execute", self.on_execute_service, callback_group=self.group)
+        self.create_service(PlanTransitionSrv, names.PLAN_SERVICE, self.on_plan_service, callback_group=self.group)
+        self.create_service(Trigger, names.EXECUTE_SERVICE, self.on_execute_service, callback_group=self.group)
         # re-plans run in a process of their own (replan_worker.py), its problem built now
         warm = resolve_request(PlanRequest(intervals=REPLAN_INTERVALS, initial_u_m_s=1.0), self.aircraft)
         self.replan_worker = ReplanWorker(self.get_parameter("config").value, warm)

@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+from . import names
 from .config import DEFAULT_CONFIG
 
 BIN = Path(sys.executable).parent
@@ -122,7 +123,8 @@ def run(args) -> int:
     from sim_node.disturbances import DisturbanceError
     try:
         disturbance = disturbance_from_args(args)
-    except DisturbanceError as exc:
+        namespace = names.check_namespace(args.namespace)
+    except (DisturbanceError, ValueError) as exc:
         print(f"evtol-planner run: error: {exc}", file=sys.stderr)
         return 2
     env = ros_environment()
@@ -132,19 +134,23 @@ def run(args) -> int:
     config = str(Path(args.config).resolve()) if args.config else str(DEFAULT_CONFIG)
     try:
         # an empty ROS parameter value does not parse: always pass a path
-        common = ["--ros-args", "-p", f"config:={config}", "-p", f"real_time_factor:={float(args.real_time_factor)}"]
+        # every node in the aircraft's namespace: its relative names (names.py) resolve there
+        remap = ["-r", f"__ns:={namespace}"]
+        common = ["--ros-args", *remap, "-p", f"config:={config}", "-p",
+                  f"real_time_factor:={float(args.real_time_factor)}"]
         if args.record:
             from .telemetry.recorder import new_recording_dir
             record_dir = new_recording_dir(args.record, args.name)
-            children.start("recorder", [str(BIN / "evtol-recorder"), str(record_dir), args.name], env)
+            children.start("recorder", [str(BIN / "evtol-recorder"), str(record_dir), args.name, "--ros-args", *remap],
+                           env)
         children.start("planner", [str(BIN / "evtol-planner-node"), *common,
                                    "-p", f"default_intervals:={int(args.intervals)}"], env)
         children.start("sim", [str(BIN / "evtol-sim-node"), *common,
                                "-p", f"physics_rate_hz:={float(args.physics_rate_hz)}",
                                *sim_disturbance_parameters(disturbance)], env)
-        print(f"[run] planner, sim{' and recorder' if record_dir else ''} started "
+        print(f"[run] planner, sim{' and recorder' if record_dir else ''} started in namespace {namespace} "
               f"(ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery LOCALHOST)", flush=True)
-        return _fly(args, children, record_dir, disturbance)
+        return _fly(args, children, record_dir, disturbance, namespace)
     finally:
         children.stop_all()
         if record_dir is not None:
@@ -167,7 +173,7 @@ def _write_rerun(record_dir, config, spawn):
         print(f"[run] warning: no Rerun recording written: {exc}", file=sys.stderr)
 
 
-def _fly(args, children, record_dir, disturbance) -> int:
+def _fly(args, children, record_dir, disturbance, namespace="/") -> int:
     import rclpy
     from rclpy.action import ActionClient
     from rclpy.node import Node
@@ -179,12 +185,12 @@ def _fly(args, children, record_dir, disturbance) -> int:
     from .run_summary import print_summary, summarize, write_summary_json
 
     rclpy.init()
-    node = Node("run_client")
+    node = Node("run_client", namespace=namespace)
     states, plans, replans = [], [], []
-    node.create_subscription(AircraftState, "/sim/state", lambda m: states.append(m), 200)
+    node.create_subscription(AircraftState, names.SIM_STATE, lambda m: states.append(m), 200)
     latched = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(TransitionPlan, "/planner/plan", lambda m: plans.append(m), latched)
-    client = ActionClient(node, PlanTransition, "/planner/plan_transition")
+    node.create_subscription(TransitionPlan, names.LATEST_PLAN, lambda m: plans.append(m), latched)
+    client = ActionClient(node, PlanTransition, names.PLAN_ACTION)
     faults = []             # (what happened, index into states when it happened, during the flight?)
     flying = [False]
     closed = bool(args.closed_loop)
@@ -209,8 +215,9 @@ def _fly(args, children, record_dir, disturbance) -> int:
             return 4
         # the sim builds (on a fresh machine: compiles) its kernels before it subscribes; a plan
         # streamed before that would be flown from its middle, so wait for it
-        if not _wait_for_subscribers(node, supervise, ["/planner/rotor_setpoints"], "sim", timeout_s=300.0):
-            print("[run] error: the sim did not subscribe to /planner/rotor_setpoints within 300 s", file=sys.stderr)
+        if not _wait_for_subscribers(node, supervise, [names.ROTOR_SETPOINTS], "sim", timeout_s=300.0):
+            print(f"[run] error: the sim did not subscribe to {node.resolve_topic_name(names.ROTOR_SETPOINTS)} "
+                  "within 300 s", file=sys.stderr)
             return 4
         if record_dir is not None and not _wait_for_recorder(node, supervise, timeout_s=60.0):
             print("[run] error: the recorder did not subscribe to its topics within 60 s", file=sys.stderr)
@@ -295,7 +302,7 @@ def _fly(args, children, record_dir, disturbance) -> int:
         cut = min([i for _, i, in_flight in faults if in_flight], default=len(states))
         flown = [s for s in states[:cut] if 0.0 <= s.plan_time_s <= fly_s + 1e-6]
         if not flown:
-            print("[run] error: no /sim/state received", file=sys.stderr)
+            print(f"[run] error: no {node.resolve_topic_name(names.SIM_STATE)} received", file=sys.stderr)
             return 5
         summary = summarize(plan, plans, flown, fly_s, replans, [e for e, _, _ in faults], closed)
         print_summary(summary)
@@ -305,7 +312,8 @@ def _fly(args, children, record_dir, disturbance) -> int:
             print(f"[run] {len(faults)} fault(s) during the run (the summary stops at the first in flight):")
             for event, _, _ in faults:
                 print(f"[run]   {event}")
-            print(f"[run]   /sim/state messages after the last fault: {len(states) - faults[-1][1]}")
+            print(f"[run]   {node.resolve_topic_name(names.SIM_STATE)} messages after the last fault: "
+                  f"{len(states) - faults[-1][1]}")
             return 6
         return 0
     finally:
@@ -323,11 +331,13 @@ def _gust_past_the_end(disturbance, plans):
 
 
 def _wait_for_subscribers(node, supervise, topics, node_name, timeout_s) -> bool:
-    """Waits until the graph shows ``node_name`` subscribed to every topic in ``topics``,
-    supervising the children meanwhile."""
+    """Waits until the graph shows ``node_name`` in ``node``'s namespace subscribed to every
+    topic in ``topics`` (names relative to that namespace), supervising the children meanwhile."""
     deadline = time.monotonic() + timeout_s
+    namespace = node.get_namespace()
     while time.monotonic() < deadline:
-        if all(any(info.node_name == node_name for info in node.get_subscriptions_info_by_topic(topic))
+        if all(any(info.node_name == node_name and info.node_namespace == namespace
+                   for info in node.get_subscriptions_info_by_topic(node.resolve_topic_name(topic)))
                for topic in topics):
             return True
         supervise()

@@ -21,6 +21,7 @@ from evtol_msgs.srv import SetDisturbance
 from evtol_planner.config import load_aircraft
 from evtol_planner.model.wind import air_relative_velocity_m_s
 from sim_node.disturbances import Disturbance, DisturbanceError
+from evtol_planner import names
 from sim_node.simulator import SetpointError, SetpointSchedule, Simulator, validate_elevator, validate_setpoint
 
 
@@ -56,18 +57,18 @@ class SimNode(Node):
         self.sim = Simulator(self.aircraft, 1.0 / self.rate_hz, gp("altitude_m") or None, disturbance=disturbance)
         publish_rate = float(gp("publish_rate_hz")) or self.rate_hz
         self.publish_every = max(1, round(self.rate_hz / publish_rate))
-        self.state_pub = self.create_publisher(AircraftState, "/sim/state", 100)
-        self.rotor_pub = self.create_publisher(RotorTelemetry, "/sim/rotors", 100)
-        self.odom_pub = self.create_publisher(Odometry, "/sim/odom", 100)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 50)
-        self.disturbance_pub = self.create_publisher(String, "/sim/disturbance", LATCHED)
-        self.create_service(SetDisturbance, "/sim/set_disturbance", self.on_set_disturbance)
+        self.state_pub = self.create_publisher(AircraftState, names.SIM_STATE, 100)
+        self.rotor_pub = self.create_publisher(RotorTelemetry, names.SIM_ROTORS, 100)
+        self.odom_pub = self.create_publisher(Odometry, names.SIM_ODOM, 100)
+        self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 50)
+        self.disturbance_pub = self.create_publisher(String, names.SIM_DISTURBANCE, LATCHED)
+        self.create_service(SetDisturbance, names.SIM_SET_DISTURBANCE, self.on_set_disturbance)
         self.publish_disturbance()
         # KEEP_ALL: a burst of setpoints is queued, never overwritten unseen
         self.setpoint_sub = self.create_subscription(
-            RotorSpeedSetpoint, "/planner/rotor_setpoints", self.on_setpoint,
+            RotorSpeedSetpoint, names.ROTOR_SETPOINTS, self.on_setpoint,
             QoSProfile(depth=100, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
-        self.create_service(Trigger, "/sim/reset", self.on_reset)
+        self.create_service(Trigger, names.SIM_RESET, self.on_reset)
         self.schedule = SetpointSchedule()
         self.last_setpoint_wall = None
         self.timed_out = False
@@ -240,7 +241,9 @@ class SimNode(Node):
     def diagnose(self, level, message, values):
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        st = DiagnosticStatus(level=level, name="sim", message=message, hardware_id="evtol_sim")
+        # the node's name in its namespace ("sim", "ac1/sim"): several aircraft share /diagnostics
+        st = DiagnosticStatus(level=level, name=self.get_fully_qualified_name().lstrip("/"), message=message,
+                              hardware_id="evtol_sim")
         st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         arr.status = [st]
         self.diag_pub.publish(arr)

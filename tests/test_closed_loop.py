@@ -133,7 +133,8 @@ def test_bad_initial_states_name_the_field(fields, name, default_aircraft):
 
 @pytest.mark.parametrize("argv, name", [(["--turbulence", "moderate"], "seed"), (["--wind-m-s", "nan,0"], "wind_x_m_s"),
                                         (["--wind-m-s", "3"], "wind_m_s"), (["--mass-factor", "9"], "mass_factor"),
-                                        (["--gust-m-s", "3", "--gust-length-s", "-1"], "gust_length_s")])
+                                        (["--gust-m-s", "3", "--gust-length-s", "-1"], "gust_length_s"),
+                                        (["--namespace", "ac1"], "namespace"), (["--namespace", "/1ac"], "namespace")])
 def test_run_refuses_bad_disturbances_in_one_line(argv, name):
     proc = subprocess.run([str(BIN / "evtol-planner"), "run", *argv], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
@@ -205,7 +206,7 @@ def _closed_loop_goal(node, feedback, states, plans):
     from evtol_msgs.action import PlanTransition
     from evtol_msgs.msg import AircraftState, TransitionPlan
     node.create_subscription(AircraftState, "/sim/state", states.append, 100)
-    node.create_subscription(TransitionPlan, "/planner/plan", plans.append,
+    node.create_subscription(TransitionPlan, "/planner/latest_plan", plans.append,
                              QoSProfile(depth=200, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                                         reliability=ReliabilityPolicy.RELIABLE))
     client = ActionClient(node, PlanTransition, "/planner/plan_transition")

@@ -313,7 +313,7 @@ def test_bags_keep_their_qos_and_type_hashes_and_replay_with_them(node, tmp_path
     from evtol_msgs.msg import TransitionPlan
 
     latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
-    plan_pub = node.create_publisher(TransitionPlan, "/planner/plan", latched)
+    plan_pub = node.create_publisher(TransitionPlan, "/planner/latest_plan", latched)
     folder = tmp_path / "qos"
     proc = _start_recorder(folder)
     end = time.monotonic() + 30
@@ -324,11 +324,11 @@ def test_bags_keep_their_qos_and_type_hashes_and_replay_with_them(node, tmp_path
     stop(proc, signal.SIGINT)
     meta = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     entries = {e["topic_metadata"]["name"]: e["topic_metadata"] for e in meta["topics_with_message_count"]}
-    assert entries["/planner/plan"]["offered_qos_profiles"][0]["durability"] == "transient_local"
-    assert entries["/planner/plan"]["type_description_hash"].startswith("RIHS01_")
+    assert entries["/planner/latest_plan"]["offered_qos_profiles"][0]["durability"] == "transient_local"
+    assert entries["/planner/latest_plan"]["type_description_hash"].startswith("RIHS01_")
     with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         qos = {c.topic: c.ext.offered_qos_profiles[0] for c in reader.connections if c.ext.offered_qos_profiles}
-    assert qos["/planner/plan"].durability == QosDurability.TRANSIENT_LOCAL
+    assert qos["/planner/latest_plan"].durability == QosDurability.TRANSIENT_LOCAL
     assert qos["/sim/state"].durability == QosDurability.VOLATILE
     assert qos["/sim/state"].reliability == QosReliability.RELIABLE
     from mcap.reader import make_reader
@@ -341,14 +341,14 @@ def test_bags_keep_their_qos_and_type_hashes_and_replay_with_them(node, tmp_path
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         end = time.monotonic() + 30
-        while time.monotonic() < end and not node.get_publishers_info_by_topic("/planner/plan"):
+        while time.monotonic() < end and not node.get_publishers_info_by_topic("/planner/latest_plan"):
             rclpy.spin_once(node, timeout_sec=0.05)
-        offered = node.get_publishers_info_by_topic("/planner/plan")
+        offered = node.get_publishers_info_by_topic("/planner/latest_plan")
         assert offered and offered[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
         for _ in range(40):                                  # 2 s: the plan has long been published
             rclpy.spin_once(node, timeout_sec=0.05)
         got = []
-        node.create_subscription(TransitionPlan, "/planner/plan", got.append, latched)
+        node.create_subscription(TransitionPlan, "/planner/latest_plan", got.append, latched)
         end = time.monotonic() + 10
         while time.monotonic() < end and not got:
             rclpy.spin_once(node, timeout_sec=0.05)

@@ -97,9 +97,9 @@ def test_end_to_end_run_records_everything(tmp_path):
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             if conn.topic == "/sim/state":
                 states.append(msg)
-            elif conn.topic == "/planner/plan":
+            elif conn.topic == "/planner/latest_plan":
                 plans.append(msg)
-    for topic in ("/planner/plan", "/planner/rotor_setpoints", "/sim/state", "/sim/rotors", "/sim/odom",
+    for topic in ("/planner/latest_plan", "/planner/rotor_setpoints", "/sim/state", "/sim/rotors", "/sim/odom",
                   "/planner/plan_transition/_action/feedback"):
         assert counts.get(topic, 0) > 0, topic
     rrd = list(bags[0].glob("*.rrd"))
@@ -111,7 +111,7 @@ def test_end_to_end_run_records_everything(tmp_path):
     speeds = [s.u_m_s for s in states]
     assert speeds[-1] > speeds[0] + 5.0           # the cruise rotor accelerates the aircraft
     # accuracy from the recording itself: flown minus planned at the same plan time, the plan
-    # as recorded on /planner/plan (open loop over 3 s, 20-interval plan; measured 0.006 m and
+    # as recorded on /planner/latest_plan (open loop over 3 s, 20-interval plan; measured 0.006 m and
     # −0.05 %)
     import numpy as np
     plan = plans[-1]
@@ -157,9 +157,10 @@ def test_guam_run_flies_the_planned_elevator_over_ros(tmp_path):
     setpoints, rotors, plans = [], [], []
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         for conn, _, raw in reader.messages():
-            if conn.topic in ("/planner/rotor_setpoints", "/sim/rotors", "/planner/plan"):
+            if conn.topic in ("/planner/rotor_setpoints", "/sim/rotors", "/planner/latest_plan"):
                 msg = reader.deserialize(raw, conn.msgtype)
-                {"/planner/rotor_setpoints": setpoints, "/sim/rotors": rotors, "/planner/plan": plans}[conn.topic].append(msg)
+                {"/planner/rotor_setpoints": setpoints, "/sim/rotors": rotors,
+                 "/planner/latest_plan": plans}[conn.topic].append(msg)
     plan = plans[-1]
     assert len(plan.elevator_control_points_rad) == 8 and len(plan.elevator_rad) == len(plan.time_s)
     t = np.array([s.plan_time_s for s in setpoints])
@@ -171,3 +172,47 @@ def test_guam_run_flies_the_planned_elevator_over_ros(tmp_path):
     assert np.median(off) < 0.01 and off.max() < 0.3                  # the plan's, plus the pitch hold
     flown = np.array([r.elevator_rad for r in rotors])
     assert np.ptp(flown) > 0.5 and np.abs(flown).max() <= 0.5236 + 1e-9
+
+
+def test_two_aircraft_in_one_domain_fly_their_own_plans(tmp_path):
+    """Two runs in one ROS domain, each under its own namespace (/ac1 to 40 m/s, /ac2 to
+    45 m/s): both fly their own plan, each bag holds only its aircraft's topics, and the shared
+    /diagnostics shows that both sims were in the same graph. A sim that took the other's
+    setpoints would end near the other's speed (5 m/s away). Measured on the 2-core VM, both
+    closed loop at half real time (eight processes): 40.07–41.44 m/s against 40 and
+    44.86–44.99 m/s against 45, worst altitude deviation 0.30–1.18 m; the sims overrun now and
+    then under that load, which is what the looser bounds below allow for."""
+    import json
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    procs = {}
+    for ns, speed in (("/ac1", 40.0), ("/ac2", 45.0)):
+        # closed loop at half real time: two aircraft (eight processes) share a 2-core machine,
+        # and open loop a sim that overruns drifts off its plan (docs/ros.md)
+        cmd = [str(Path(sys.executable).parent / "evtol-planner"), "run", "--namespace", ns, "--intervals", "20",
+               "--final-speed-m-s", str(speed), "--real-time-factor", "0.5", "--closed-loop", "--record", str(tmp_path), "--name", ns[1:],
+               "--summary-json", str(tmp_path / f"{ns[1:]}.json")]
+        procs[ns] = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    for ns, proc in procs.items():
+        out, _ = proc.communicate(timeout=600)
+        print(ns, out[-2500:])
+        assert proc.returncode == 0, ns
+    statuses = set()
+    for ns, speed in (("/ac1", 40.0), ("/ac2", 45.0)):
+        summary = json.loads((tmp_path / f"{ns[1:]}.json").read_text())
+        assert summary["planned_final_speed_m_s"] == pytest.approx(speed, rel=1e-3)
+        assert summary["final_speed_m_s"] == pytest.approx(speed, rel=0.05), ns
+        assert summary["max_altitude_deviation_m"] < 2.0, ns
+        bag = next(tmp_path.glob(f"*_{ns[1:]}"))
+        with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            topics = {c.topic for c in reader.connections}
+            for conn, _, raw in reader.messages():
+                if conn.topic == "/diagnostics":
+                    statuses |= {s.name for s in reader.deserialize(raw, conn.msgtype).status}
+        assert topics - {"/diagnostics"} and all(t.startswith(ns + "/") for t in topics - {"/diagnostics"}), topics
+        assert f"{ns}/sim/state" in topics and f"{ns}/planner/latest_plan" in topics
+        from evtol_planner.telemetry.rerun_export import collect
+        plan, _, states, rotors = collect(bag)             # the Rerun export finds them under NS
+        assert plan is not None and len(states) > 100 and len(rotors) > 100
+        assert list(bag.glob("*.rrd"))
+    assert {"ac1/sim", "ac2/sim"} <= statuses, statuses

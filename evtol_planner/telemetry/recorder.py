@@ -20,19 +20,21 @@ import threading
 import time
 from pathlib import Path
 
+from .. import names
 from ..io import atomic_write_text
 
+# relative names (names.py): recorded as resolved in the recorder's namespace
 TOPICS = [
-    ("/planner/plan", "evtol_msgs/msg/TransitionPlan"),
-    ("/planner/rotor_setpoints", "evtol_msgs/msg/RotorSpeedSetpoint"),
-    ("/sim/state", "evtol_msgs/msg/AircraftState"),
-    ("/sim/rotors", "evtol_msgs/msg/RotorTelemetry"),
-    ("/sim/odom", "nav_msgs/msg/Odometry"),
-    ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
-    ("/sim/disturbance", "std_msgs/msg/String"),
-    ("/planner/plan_transition/_action/feedback", "evtol_msgs/action/PlanTransition_FeedbackMessage"),
+    (names.LATEST_PLAN, "evtol_msgs/msg/TransitionPlan"),
+    (names.ROTOR_SETPOINTS, "evtol_msgs/msg/RotorSpeedSetpoint"),
+    (names.SIM_STATE, "evtol_msgs/msg/AircraftState"),
+    (names.SIM_ROTORS, "evtol_msgs/msg/RotorTelemetry"),
+    (names.SIM_ODOM, "nav_msgs/msg/Odometry"),
+    (names.DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray"),
+    (names.SIM_DISTURBANCE, "std_msgs/msg/String"),
+    (names.PLAN_FEEDBACK, "evtol_msgs/action/PlanTransition_FeedbackMessage"),
 ]
-LATCHED_TOPICS = ("/planner/plan", "/sim/disturbance")   # transient local: a late subscriber gets the last
+LATCHED_TOPICS = (names.LATEST_PLAN, names.SIM_DISTURBANCE)   # transient local: a late subscriber gets the last
 ACTION_PARTS = {"Goal": 0, "Result": 1, "Feedback": 2}
 FLUSH_PERIOD_S = 0.5     # at most this much data is lost when the recorder is SIGKILLed
 LOW_SPACE_BYTES = 100e6  # a warning at start below this much free space
@@ -314,10 +316,11 @@ def main(argv=None):
     node = Node(RECORDER_NODE_NAME)
     node_ref["node"] = node
     subscriptions = {}
-    for topic, type_name in TOPICS:
+    for name, type_name in TOPICS:
         msg_type = message_class(type_name)
+        topic = node.resolve_topic_name(name)          # /NS/sim/state under a namespace
         bag.add_topic(topic, type_name)
-        latched = topic in LATCHED_TOPICS
+        latched = name in LATCHED_TOPICS
         # KEEP_ALL: a burst faster than this process drains it is queued, not overwritten
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST if latched else HistoryPolicy.KEEP_ALL,

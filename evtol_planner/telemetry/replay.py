@@ -5,20 +5,22 @@ from __future__ import annotations
 import time
 
 from .bag import RecordingError, iter_messages, recording_info
-from .recorder import message_class
+from ..names import base_name
+from .recorder import LATCHED_TOPICS, message_class
 
 
 def replay_qos(offered: list, topic: str = ""):
     """The QoS to republish a topic with: what its recorded publishers offered (as rosbag2 play
     does: reliable and transient-local only if every publisher offered it; a transient-local
     topic keeps the largest depth offered, at least 1). A recording without QoS records:
-    reliable, and transient-local for the planner's latched plan."""
+    reliable, and transient-local for the latched topics (the plan, the disturbance) under any
+    namespace."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     offered = offered or []
     reliable = all(q.get("reliability") == "reliable" for q in offered)
     latched = (all(q.get("durability") == "transient_local" for q in offered) if offered
-               else topic == "/planner/plan")
+               else base_name(topic) in LATCHED_TOPICS)
     depth = max([int(q.get("depth") or 0) for q in offered] + [1]) if latched else 1000
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)

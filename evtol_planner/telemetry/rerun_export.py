@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .bag import iter_messages
+from .bag import iter_messages, recording_info
 
 GROUPS = ("lift_front", "lift_rear", "cruise")
 STATES = (("u_m_s", "u [m/s]"), ("w_m_s", "w [m/s]"), ("theta_rad", "θ [rad]"), ("q_rad_s", "q [rad/s]"),
@@ -17,14 +17,16 @@ PLAN_COLOR, FLOWN_COLOR, LIMIT_COLOR, REPLAN_COLOR = [120, 120, 255], [255, 140,
 
 def collect(path):
     """The first plan, the re-plans after it (closed loop: ``start_time_s`` > 0), flown states
-    and rotor telemetry from a recording."""
+    and rotor telemetry from a recording, found by message type (under any namespace)."""
     plans, states, rotors = [], [], []
-    for topic, _, log_ns, msg in iter_messages(path, topics=["/planner/plan", "/sim/state", "/sim/rotors"]):
-        if topic == "/planner/plan":
+    wanted = {"evtol_msgs/msg/TransitionPlan", "evtol_msgs/msg/AircraftState", "evtol_msgs/msg/RotorTelemetry"}
+    topics = [t.topic for t in recording_info(path).topics if t.type_name in wanted]
+    for _, type_name, log_ns, msg in iter_messages(path, topics=topics):
+        if type_name == "evtol_msgs/msg/TransitionPlan":
             if getattr(msg, "start_time_s", 0.0) <= 0.0:
                 plans = []            # a new execution starts over
             plans.append(msg)
-        elif topic == "/sim/state":
+        elif type_name == "evtol_msgs/msg/AircraftState":
             states.append([msg.time_s] + [getattr(msg, k) for k, _ in STATES])
         else:
             rotors.append([log_ns] + [getattr(msg, f"{g}_{f}") for g in GROUPS for f in ("speed_rad_s", "power_w")])
