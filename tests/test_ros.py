@@ -110,13 +110,21 @@ def test_end_to_end_run_records_everything(tmp_path):
     assert counts["/sim/state"] >= 100            # 3 s at 50 Hz
     speeds = [s.u_m_s for s in states]
     assert speeds[-1] > speeds[0] + 5.0           # the cruise rotor accelerates the aircraft
-    # accuracy from the recording itself: flown minus planned at the same plan time, the plan
-    # as recorded on /planner/latest_plan (open loop over 3 s, 20-interval plan; measured 0.006 m and
-    # −0.05 %)
+    # accuracy from the recording itself (open loop over 3 s, 20-interval plan; measured 0.006 m
+    # and −0.05 %); bounds 40× and 10× the measured, for a loaded machine's timing
+    h_dev, speed_error = _flown_against_plan(states, plans[-1], 3.0)
+    assert h_dev < 0.2
+    assert abs(speed_error) < 0.01
+
+
+def _flown_against_plan(states, plan, seconds):
+    """(max |flown − planned altitude|, relative speed error at the end) over the first
+    ``seconds`` of plan time: the flown AircraftStates against the TransitionPlan as recorded,
+    at the same plan time."""
     import numpy as np
-    plan = plans[-1]
     t = np.array([s.time_s for s in states])
-    flown = t <= 3.0 + 1e-6
+    flown = t <= seconds + 1e-6
+    assert t[flown][-1] > seconds - 0.1
     h_dev = np.array([s.h_m for s in states])[flown] - np.interp(t[flown], plan.time_s, plan.h_m)
 
     def horizontal(u, w, th):
@@ -125,10 +133,7 @@ def test_end_to_end_run_records_everything(tmp_path):
     planned_speed = np.interp(last.time_s, plan.time_s, horizontal(plan.u_m_s, plan.w_m_s, plan.theta_rad))
     speed_error = horizontal(last.u_m_s, last.w_m_s, last.theta_rad) / planned_speed - 1
     print(f"flown − planned altitude: max |·| {np.abs(h_dev).max():.3f} m; final speed {100 * speed_error:+.2f} %")
-    assert t[flown][-1] > 2.9
-    # bounds 40× and 10× the measured, for a loaded machine's timing
-    assert np.abs(h_dev).max() < 0.2
-    assert abs(speed_error) < 0.01
+    return float(np.abs(h_dev).max()), float(speed_error)
 
 
 def test_guam_run_flies_the_planned_elevator_over_ros(tmp_path):
@@ -175,44 +180,49 @@ def test_guam_run_flies_the_planned_elevator_over_ros(tmp_path):
 
 
 def test_two_aircraft_in_one_domain_fly_their_own_plans(tmp_path):
-    """Two runs in one ROS domain, each under its own namespace (/ac1 to 40 m/s, /ac2 to
-    45 m/s): both fly their own plan, each bag holds only its aircraft's topics, and the shared
-    /diagnostics shows that both sims were in the same graph. A sim that took the other's
-    setpoints would end near the other's speed (5 m/s away). Measured on the 2-core VM, both
-    closed loop at half real time (eight processes): 40.07–41.44 m/s against 40 and
-    44.86–44.99 m/s against 45, worst altitude deviation 0.30–1.18 m; the sims overrun now and
-    then under that load, which is what the looser bounds below allow for."""
-    import json
+    """Two runs in one ROS domain at once, each under its own namespace, /ac1 planned to 40 m/s
+    and /ac2 to 45 m/s, each flying 3 s open loop: each sim follows its own plan (as recorded in
+    its own bag) as closely as one aircraft alone does, each bag holds only its aircraft's
+    topics, and the shared /diagnostics shows both sims in the same graph. The second run starts
+    1.5 s after the first, so the two streams' plan times differ by about that much at any
+    instant: a sim that took the other's setpoints too would see its stream's plan time jump
+    back and forth and re-anchor (sim_node.simulator.SetpointSchedule), and the plan time its
+    states report would go backwards."""
+    import numpy as np
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
     procs = {}
     for ns, speed in (("/ac1", 40.0), ("/ac2", 45.0)):
-        # closed loop at half real time: two aircraft (eight processes) share a 2-core machine,
-        # and open loop a sim that overruns drifts off its plan (docs/ros.md)
         cmd = [str(Path(sys.executable).parent / "evtol-planner"), "run", "--namespace", ns, "--intervals", "20",
-               "--final-speed-m-s", str(speed), "--real-time-factor", "0.5", "--closed-loop", "--record", str(tmp_path), "--name", ns[1:],
-               "--summary-json", str(tmp_path / f"{ns[1:]}.json")]
+               "--final-speed-m-s", str(speed), "--fly-seconds", "3", "--record", str(tmp_path), "--name", ns[1:]]
         procs[ns] = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        time.sleep(1.5)
     for ns, proc in procs.items():
         out, _ = proc.communicate(timeout=600)
         print(ns, out[-2500:])
         assert proc.returncode == 0, ns
     statuses = set()
     for ns, speed in (("/ac1", 40.0), ("/ac2", 45.0)):
-        summary = json.loads((tmp_path / f"{ns[1:]}.json").read_text())
-        assert summary["planned_final_speed_m_s"] == pytest.approx(speed, rel=1e-3)
-        assert summary["final_speed_m_s"] == pytest.approx(speed, rel=0.05), ns
-        assert summary["max_altitude_deviation_m"] < 2.0, ns
         bag = next(tmp_path.glob(f"*_{ns[1:]}"))
+        states, plans = [], []
         with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
             topics = {c.topic for c in reader.connections}
             for conn, _, raw in reader.messages():
+                msg = reader.deserialize(raw, conn.msgtype)
                 if conn.topic == "/diagnostics":
-                    statuses |= {s.name for s in reader.deserialize(raw, conn.msgtype).status}
+                    statuses |= {s.name for s in msg.status}
+                elif conn.topic == f"{ns}/sim/state":
+                    states.append(msg)
+                elif conn.topic == f"{ns}/planner/latest_plan":
+                    plans.append(msg)
         assert topics - {"/diagnostics"} and all(t.startswith(ns + "/") for t in topics - {"/diagnostics"}), topics
-        assert f"{ns}/sim/state" in topics and f"{ns}/planner/latest_plan" in topics
+        assert plans and plans[-1].final_speed_m_s == pytest.approx(speed, rel=1e-3)
+        flown_times = np.array([s.plan_time_s for s in states if s.plan_time_s >= 0])
+        assert len(flown_times) > 100 and np.all(np.diff(flown_times) > 0), ns      # one stream, never re-anchored
+        h_dev, speed_error = _flown_against_plan(states, plans[-1], 3.0)
+        assert h_dev < 0.2 and abs(speed_error) < 0.01, ns           # as the one-aircraft run's bounds
         from evtol_planner.telemetry.rerun_export import collect
-        plan, _, states, rotors = collect(bag)             # the Rerun export finds them under NS
-        assert plan is not None and len(states) > 100 and len(rotors) > 100
+        plan, _, flown, rotors = collect(bag)              # the Rerun export finds them under NS
+        assert plan is not None and len(flown) > 100 and len(rotors) > 100
         assert list(bag.glob("*.rrd"))
     assert {"ac1/sim", "ac2/sim"} <= statuses, statuses
