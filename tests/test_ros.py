@@ -193,8 +193,11 @@ def test_two_aircraft_in_one_domain_fly_their_own_plans(tmp_path):
     from rosbags.typesys import Stores, get_typestore
     procs = {}
     for ns, speed in (("/ac1", 40.0), ("/ac2", 45.0)):
+        # half real time and 100 Hz physics: the other aircraft's start-up and solve share the
+        # 2-core machine with this one's flight (at full rate a starved sim fell 30 % behind)
         cmd = [str(Path(sys.executable).parent / "evtol-planner"), "run", "--namespace", ns, "--intervals", "20",
-               "--final-speed-m-s", str(speed), "--fly-seconds", "3", "--record", str(tmp_path), "--name", ns[1:]]
+               "--final-speed-m-s", str(speed), "--fly-seconds", "3", "--real-time-factor", "0.5",
+               "--physics-rate-hz", "100", "--record", str(tmp_path), "--name", ns[1:]]
         procs[ns] = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         time.sleep(1.5)
     for ns, proc in procs.items():
