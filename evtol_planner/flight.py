@@ -76,6 +76,7 @@ def fly(cache, request, solution, disturbance=None, config: GuidanceConfig = Gui
     pending = None                  # (effective time, record, solution) of a re-plan on its way
     lag = int(round(tracking_delay_s / period))     # setpoint periods between a state and its correction
     offsets = np.arange(steps) / PHYSICS_RATE_HZ
+    limit = elevator_limit_rad(ac)
     k = 0
     while True:
         t = k * period
@@ -106,7 +107,6 @@ def fly(cache, request, solution, disturbance=None, config: GuidanceConfig = Gui
         spline = guidance.reference.speeds(t + offsets)              # (steps, 3)
         per_step = spline + (speeds - spline[0])
         planned = guidance.reference.elevator_rad(t + offsets)          # (steps,), the feedback held alike
-        limit = elevator_limit_rad(ac)
         try:
             sim.step_many(np.clip(per_step, 0.0, ac.limits.rotor_speed_max_rad_s),
                           np.clip(planned + (elevator - planned[0]), -limit, limit))

@@ -19,6 +19,7 @@ import numpy as np
 from .model.aircraft import Aircraft, evaluate_model
 from .model.atmosphere import density_kg_m3
 from .model.dynamics import RotorForces, state_derivative
+from .model.pitch import tail_of
 from .request import RequestError
 
 SPEED_RANGE_M_S = (5.0, 150.0)
@@ -60,7 +61,7 @@ def cruise_trim(aircraft: Aircraft, speed_m_s: float, altitude_m: float | None =
         raise RequestError("--speed-m-s", speed_m_s, f"[{lo}, {hi}]")
     h = aircraft.mission.altitude_m if altitude_m is None else altitude_m
     balance = aircraft.balance
-    tail = balance.tail if balance is not None else None
+    tail = tail_of(aircraft)
     g = aircraft.gravity_m_s2
     chord = balance.wing_mean_chord_m if balance is not None else 1.0
     omega_max = aircraft.limits.rotor_speed_max_rad_s
