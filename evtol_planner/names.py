@@ -1,7 +1,8 @@
 """The ROS names of the project's interfaces, relative (no leading '/'), so that they resolve
 in the node's namespace: ``planner/latest_plan`` is ``/planner/latest_plan`` at the root and
 ``/ac1/planner/latest_plan`` under ``--ros-args -r __ns:=/ac1``. One aircraft is one namespace
-(``evtol-planner run --namespace NS``). ``/diagnostics`` stays absolute, as ROS tools expect."""
+(``evtol-planner run --namespace NS``). ``/diagnostics`` and ``/clock`` stay absolute, as ROS
+tools expect; run remaps ``/clock`` into the aircraft's namespace."""
 from __future__ import annotations
 
 import re
@@ -19,6 +20,12 @@ SIM_DISTURBANCE = "sim/disturbance"          # latched
 SIM_RESET = "sim/reset"
 SIM_SET_DISTURBANCE = "sim/set_disturbance"
 DIAGNOSTICS = "/diagnostics"
+CLOCK = "/clock"                             # the sim's rosgraph_msgs/Clock (remapped per aircraft by run)
+# frames after REP-103/105: the local origin, and the body in FLU axes (AircraftState keeps the
+# paper's body axes x forward, z down for u, w, q: frame BODY_FRD_FRAME)
+ODOM_FRAME = "odom"
+BODY_FRAME = "base_link"
+BODY_FRD_FRAME = "base_link_frd"
 
 TOPICS = (LATEST_PLAN, ROTOR_SETPOINTS, SIM_STATE, SIM_ROTORS, SIM_ODOM, SIM_DISTURBANCE, PLAN_FEEDBACK)
 _NAMESPACE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")

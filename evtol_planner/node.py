@@ -16,18 +16,22 @@ import traceback
 import numpy as np
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from .ros_main import run_node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from std_srvs.srv import Trigger
 
+from diagnostic_msgs.msg import DiagnosticArray
+
 from evtol_msgs.action import PlanTransition as PlanTransitionAction
 from evtol_msgs.msg import AircraftState, RotorSpeedSetpoint, TransitionPlan
 from evtol_msgs.srv import PlanTransition as PlanTransitionSrv
 
 from . import names
+from .diagnostics import OK, WARN, TaskDiagnostics
 from .config import load_aircraft
 from .ocp.cache import ProblemCache
 from .request import PlanRequest, RequestError, resolve_request
@@ -37,7 +41,10 @@ from .ocp import ipopt
 from .plan import plan_from_solution
 from .ros_convert import plan_to_msg, request_from_msg, state_vector
 
-STREAM_LEAD_S = 0.07       # the setpoint stream's lead on the sim's clock (its 50 ms jitter buffer + margin)
+STREAM_LEAD_S = 0.07       # the stream's lead on the sim, in wall seconds (its 50 ms jitter buffer + margin)
+OPEN_LOOP_LEAD_S = 2.0    # the same, for a stream of the plan's setpoints alone
+STREAM_BURST_MAX = 200     # setpoints per stream tick at most (a fast sim's clock: several per tick)
+CLOCK_RATE_WINDOW_S = 0.5  # the sim's clock rate is measured over this much wall time
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -66,12 +73,15 @@ class PlannerNode(Node):
         self.cache = ProblemCache(self.aircraft)
         self.group = ReentrantCallbackGroup()
         self.busy = threading.Lock()
+        self.stream_lock = threading.Lock()
         self.plan_pub = self.create_publisher(TransitionPlan, names.LATEST_PLAN, LATCHED)
         self.setpoint_pub = self.create_publisher(RotorSpeedSetpoint, names.ROTOR_SETPOINTS, 100)
         self.latest_plan = None
         self.latest_solution = None    # (request, Solution) of the latest plan, for planner/execute
         self.execution = None          # (Guidance, wall start) while a plan is streamed
         self.latest_state, self.latest_state_wall = None, 0.0     # the latest sim/state and when it arrived
+        self.clock_samples = []        # (wall, sim clock) of sim/state stamps, the last CLOCK_RATE_WINDOW_S
+        self._sim_rate = None
         self.create_subscription(AircraftState, names.SIM_STATE, self.on_state, 10, callback_group=self.group)
         self._action = ActionServer(self, PlanTransitionAction, names.PLAN_ACTION, execute_callback=self.on_execute,
                                     goal_callback=self.on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
@@ -81,13 +91,61 @@ class PlannerNode(Node):
         # re-plans run in a process of their own (replan_worker.py), its problem built now
         warm = resolve_request(PlanRequest(intervals=REPLAN_INTERVALS, initial_u_m_s=1.0), self.aircraft)
         self.replan_worker = ReplanWorker(self.get_parameter("config").value, warm)
-        rate = float(self.get_parameter("setpoint_rate_hz").value)
-        self.create_timer(1.0 / rate, self.stream_setpoint, callback_group=self.group)
+        self.setpoint_period_s = 1.0 / float(self.get_parameter("setpoint_rate_hz").value)
+        # the stream is paced by the sim's clock rate against the steady clock, so it never
+        # waits on /clock (with use_sim_time:=true the stamps still follow it)
+        self.create_timer(self.setpoint_period_s, self.stream_setpoint, callback_group=MutuallyExclusiveCallbackGroup(),
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.diagnostics = TaskDiagnostics(self, self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10),
+                                           "evtol_planner")
+        self.diagnostics.set("solver", OK, "ready: no request yet", publish=False)
+        self.diagnostics.set("execution", OK, "idle", publish=False)
+        self.create_timer(1.0, self.report, callback_group=self.group, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"planner ready with aircraft '{self.aircraft.name}'")
+
+    def report(self):
+        """The planner's tasks on /diagnostics once a second: the solver's last result and the
+        execution (stream, re-plans)."""
+        execution = self.execution
+        if execution is None:
+            if self.diagnostics.level("execution") == OK:
+                self.diagnostics.set("execution", OK, "idle", publish=False)
+        else:
+            guidance = execution[0]
+            summary = guidance.summary()
+            values = {"plan_time_s": f"{self._stream_t:.2f}", "end_s": f"{guidance.end_s:.2f}",
+                      "mode": guidance.config.mode, "sim_rate": f"{self.sim_rate():.3f}",
+                      "replans": summary["replans"], "failed_replans": summary["failed_replans"]}
+            last = guidance.replans[-1] if guidance.replans else None
+            failed = last is not None and not last.success
+            self.diagnostics.set("execution", WARN if failed else OK,
+                                 f"streaming {guidance.config.mode}: {self._stream_t:.2f} of {guidance.end_s:.2f} s"
+                                 + (f"; last re-plan {last.status}, flying the previous plan on" if failed else ""),
+                                 values, publish=False)
+        self.diagnostics.publish_all()
 
     # -- requests -----------------------------------------------------------------------------
     def on_state(self, msg):
-        self.latest_state, self.latest_state_wall = msg, time.monotonic()
+        """The latest sim/state. Its stamp is the sim's clock (sim_node/node.py), so the states
+        also give the clock and its rate, held hover or flight."""
+        now = time.monotonic()
+        self.latest_state, self.latest_state_wall = msg, now
+        self.clock_samples.append((now, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec))
+        while self.clock_samples and self.clock_samples[0][0] < now - CLOCK_RATE_WINDOW_S:
+            self.clock_samples.pop(0)
+
+    def sim_rate(self):
+        """Sim seconds per wall second: the rate of the sim's clock over the last
+        CLOCK_RATE_WINDOW_S of states (the last one measured while none arrive), else (no
+        state seen yet) the ``real_time_factor`` parameter."""
+        samples = self.clock_samples
+        if len(samples) >= 3:
+            (w0, c0), (w1, c1) = samples[0], samples[-1]
+            if w1 - w0 > 0.1 and c1 >= c0:
+                self._sim_rate = (c1 - c0) / (w1 - w0)
+        if self._sim_rate is not None:
+            return self._sim_rate
+        return float(self.get_parameter("real_time_factor").value)
 
     def _request(self, goal):
         req = request_from_msg(goal, self.latest_state)
@@ -134,12 +192,17 @@ class PlannerNode(Node):
             plan = plan_from_solution(solution, self.aircraft)
         except Exception as exc:   # a solver failure must never take the node down
             self.get_logger().error(traceback.format_exc())
+            self.diagnostics.set("solver", WARN, f"solver error: {exc}")
             return False, f"solver error: {exc}", None
         finally:
             self.busy.release()
         status = plan["solver"]["status"]
+        solver = plan["solver"]
+        values = {"status": status, "iterations": solver.get("iterations", ""), "wall_time_s": solver.get("wall_time_s", "")}
         if not plan["success"]:
+            self.diagnostics.set("solver", WARN, f"no feasible plan: IPOPT status {status}", values)
             return False, f"no feasible plan: IPOPT status {status}", plan
+        self.diagnostics.set("solver", OK, f"{status}: E = {plan['energy_j'] / 1e6:.3f} MJ", values)
         self.latest_plan = plan
         self.latest_solution = (req, solution)
         self.plan_pub.publish(plan_to_msg(plan, self.get_clock().now().to_msg()))
@@ -189,29 +252,44 @@ class PlannerNode(Node):
 
     # -- execution: the guidance policy's setpoints in real time -------------------------------
     def start_execution(self, guidance):
-        self.execution = (guidance, time.monotonic())
-        self._stream_t = 0.0
+        with self.stream_lock:
+            self._stream_t, self._last_sent_s = 0.0, None
+            self._last_tick, self._tick_gap_s = None, 0.0
+            self.execution = (guidance, time.monotonic())
         self.get_logger().info(f"executing plan ({guidance.end_s:.2f} s, {guidance.config.mode})")
         # plan time 0 goes out now: the sim anchors the plan's start on the stream's first
         # setpoint, so it must not be the timer's first tick up to one period later
         self.stream_setpoint()
 
     def plan_time_s(self):
-        """The stream's plan time, locked to the sim's clock once the sim flies this stream:
-        the latest state's plan time, moved on by the wall time since it arrived, plus
-        STREAM_LEAD_S (the sim's jitter buffer and a margin). A sim that falls behind the wall
-        clock (an overloaded machine) then slows the stream with it, so setpoints and the
-        tracking law's states stay STREAM_LEAD_S apart. Before that, the wall clock; never
+        """The stream's plan time, on the sim's clock: once the sim flies this stream, the
+        latest state's plan time, moved on by the wall time since it arrived at the sim's
+        clock rate (``sim_rate``), plus a lead of STREAM_LEAD_S wall seconds at that rate (the
+        sim's jitter buffer and a margin). A sim at any real_time_factor, or one that falls
+        behind on an overloaded machine, sets the pace, and setpoints and the tracking law's
+        states stay that lead apart. Before that, wall time at the sim's clock rate; never
         backwards (a plan time going back would start a new stream on the sim)."""
         guidance, start = self.execution
         now = time.monotonic()
-        rtf = float(self.get_parameter("real_time_factor").value)
-        t = (now - start) * rtf
+        rate = self.sim_rate()
+        t = (now - start) * rate
         s, received = self.latest_state, self.latest_state_wall
-        if s is not None and received >= start and 0.0 <= s.plan_time_s <= t + 1.0:
-            t = s.plan_time_s + (now - received) * rtf + STREAM_LEAD_S
+        if s is not None and received >= start and 0.0 <= s.plan_time_s <= t + max(1.0, rate):
+            sim_t = s.plan_time_s + (now - received) * rate     # the sim's plan time now
+            t = sim_t + self.stream_lead_s(guidance) * rate
         self._stream_t = max(self._stream_t, t)
         return self._stream_t
+
+    def stream_lead_s(self, guidance):
+        """How far ahead of the sim the stream runs, in wall seconds. OPEN_LOOP_LEAD_S when its
+        setpoints are the plan's alone (open loop without a pitch hold): they do not age, and
+        this rides out a loaded machine's stalls (measured here: gaps of 0.1–1.3 s between
+        50 Hz ticks with a sim, the re-plan worker's start and a subscriber on the 2 cores). STREAM_LEAD_S when
+        they act on the flown state (the tracking law, the pitch hold), so that they are fresh;
+        at least 1.5× the longest recent gap between ticks."""
+        state_free = not guidance.closed_loop and guidance.pitch_hold is None
+        base = OPEN_LOOP_LEAD_S if state_free else STREAM_LEAD_S
+        return max(base, 1.5 * self._tick_gap_s)
 
     def _flown_state(self):
         """(plan time, state vector) of the latest sim/state on this stream, or None."""
@@ -257,24 +335,47 @@ class PlannerNode(Node):
                 + (f", latency p50 {lat['p50']:.3f} s, p95 {lat['p95']:.3f} s" if s["replans"] else ""))
 
     def stream_setpoint(self):
+        """Setpoints up to the stream's plan time, ``setpoint_rate_hz`` per second of plan time:
+        one per tick when the sim runs at real time, several when its clock runs faster."""
+        with self.stream_lock:          # the timer's and start_execution's calls never overlap
+            self._stream_setpoints()
+
+    def _stream_setpoints(self):
         if self.execution is None:
             return
         guidance, _ = self.execution
+        now = time.monotonic()
+        if self._last_tick is not None:          # the longest recent gap between ticks, decaying
+            self._tick_gap_s = max(now - self._last_tick, 0.98 * self._tick_gap_s)
+        self._last_tick = now
         t = self.plan_time_s()
         duration = guidance.end_s
         flown = self._flown_state()
         seen = () if flown is None else (flown[1], flown[0])
-        speeds = guidance.setpoint(min(t, duration), *seen)
-        msg = RotorSpeedSetpoint()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.plan_time_s = float(t)
-        msg.lift_front_rad_s, msg.lift_rear_rad_s, msg.cruise_rad_s = (float(v) for v in speeds)
-        msg.elevator_rad = guidance.elevator_rad(min(t, duration), *seen)
-        self.setpoint_pub.publish(msg)
+        # the stream starts at plan time 0 exactly (the sim anchors the plan on its first setpoint)
+        times = [0.0] if self._last_sent_s is None else []
+        sent = 0.0 if self._last_sent_s is None else self._last_sent_s
+        while t - sent > 1.5 * self.setpoint_period_s:
+            if len(times) >= STREAM_BURST_MAX:
+                break                   # the rest next tick, from where this one stopped
+            sent += self.setpoint_period_s
+            times.append(sent)
+        else:
+            if t > sent or not times:
+                times.append(t)
+        t = times[-1]
+        for ti in times:
+            speeds = guidance.setpoint(min(ti, duration), *seen)
+            msg = RotorSpeedSetpoint()
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.plan_time_s = float(ti)
+            msg.lift_front_rad_s, msg.lift_rear_rad_s, msg.cruise_rad_s = (float(v) for v in speeds)
+            msg.elevator_rad = guidance.elevator_rad(min(ti, duration), *seen)
+            self.setpoint_pub.publish(msg)
+        self._last_sent_s = t
         if t >= duration:
             self.get_logger().info("plan executed; holding final setpoint on the sim")
             self.execution = None
-
 
     def destroy_node(self):
         self.replan_worker.close()

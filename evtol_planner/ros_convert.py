@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from evtol_msgs.msg import TransitionPlan
 
+from . import names
 from .model.dynamics import ROTOR_GROUPS, STATE_NAMES
 from .request import PlanRequest, RequestError
 
@@ -36,7 +37,7 @@ def plan_to_msg(plan: dict, stamp=None) -> TransitionPlan:
     msg = TransitionPlan()
     if stamp is not None:
         msg.header.stamp = stamp
-    msg.header.frame_id = "earth"
+    msg.header.frame_id = names.ODOM_FRAME
     msg.status = plan["solver"]["status"]
     msg.success = bool(plan["success"])
     msg.energy_j, msg.duration_s = float(plan["energy_j"]), float(plan["duration_s"])

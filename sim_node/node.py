@@ -1,4 +1,12 @@
-"""``sim`` node: a thin ROS 2 shell over sim_node.simulator (all physics lives in evtol_planner.model)."""
+"""``sim`` node: a thin ROS 2 shell over sim_node.simulator (all physics lives in evtol_planner.model).
+
+The sim owns simulation time. It publishes ``rosgraph_msgs/Clock`` on ``/clock`` (parameter
+``publish_clock``), so nodes started with ``use_sim_time:=true`` run on it; its own pacing uses
+the steady clock at ``real_time_factor``. It is live from its start: until the first setpoint of
+a stream (and after ``sim/reset``) it holds the aircraft at hover trim at the configured
+altitude, the lift rotors at trim speed, and publishes state, rotors and odometry at its
+telemetry rate with ``plan_time_s`` = −1. Flight time (``AircraftState.time_s``, the clock of
+the disturbances) starts with the stream."""
 from __future__ import annotations
 
 import json
@@ -7,9 +15,12 @@ import time
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from evtol_planner.ros_main import run_node, take_queued
@@ -22,11 +33,15 @@ from evtol_planner.config import load_aircraft
 from evtol_planner.model.wind import air_relative_velocity_m_s
 from sim_node.disturbances import Disturbance, DisturbanceError
 from evtol_planner import names
+from evtol_planner.diagnostics import ERROR, OK, WARN, TaskDiagnostics
 from sim_node.simulator import SetpointError, SetpointSchedule, Simulator, validate_elevator, validate_setpoint
 
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 SETPOINT_DRAIN_MAX = 200    # setpoints taken per callback (~6 ms): a burst never starves the step timer
+STREAM_LEAD_WARN_S = 10.0   # a stream further ahead than its jitter buffer plus this (wall s) is reported
+TELEMETRY_WALL_MAX_HZ = 200.0   # telemetry per wall second at most (a fast sim thins it in sim time)
+HOLD_PUBLISH_MAX = 20       # held-hover messages per tick at most (after a stall the clock skips ahead)
 
 
 def _range(lo, hi, text):
@@ -41,8 +56,11 @@ class SimNode(Node):
         super().__init__("sim")
         self.declare_parameter("config", "", ParameterDescriptor(description="aircraft YAML ('' = default)", read_only=True))
         self.declare_parameter("physics_rate_hz", 200.0, _range(1.0, 2000.0, "fixed RK4 step rate"))
-        self.declare_parameter("publish_rate_hz", 0.0, _range(0.0, 2000.0, "state publish rate (0 = every step)"))
+        self.declare_parameter("publish_rate_hz", 100.0, _range(0.0, 2000.0, "telemetry rate per sim second: state, "
+                                                               "rotors, odometry (0 = every step)"))
         self.declare_parameter("real_time_factor", 1.0, _range(0.01, 1000.0, "sim seconds per wall second"))
+        self.declare_parameter("publish_clock", True, ParameterDescriptor(
+            description="publish rosgraph_msgs/Clock on /clock (for nodes with use_sim_time)", read_only=True))
         self.declare_parameter("setpoint_timeout_s", 0.5, _range(0.01, 60.0, "report when setpoints stop"))
         self.declare_parameter("altitude_m", 0.0, _range(0.0, 5000.0, "initial altitude (0 = config)"))
         self.declare_parameter("setpoint_buffer_s", 0.05, _range(0.0, 5.0, "start this long after the first setpoint "
@@ -55,12 +73,14 @@ class SimNode(Node):
         self.timeout_s = float(gp("setpoint_timeout_s"))
         self.buffer_s = float(gp("setpoint_buffer_s"))
         self.sim = Simulator(self.aircraft, 1.0 / self.rate_hz, gp("altitude_m") or None, disturbance=disturbance)
-        publish_rate = float(gp("publish_rate_hz")) or self.rate_hz
+        publish_rate = min(float(gp("publish_rate_hz")) or self.rate_hz, TELEMETRY_WALL_MAX_HZ / self.rtf)
         self.publish_every = max(1, round(self.rate_hz / publish_rate))
+        self.publish_period_s = self.publish_every / self.rate_hz
         self.state_pub = self.create_publisher(AircraftState, names.SIM_STATE, 100)
         self.rotor_pub = self.create_publisher(RotorTelemetry, names.SIM_ROTORS, 100)
         self.odom_pub = self.create_publisher(Odometry, names.SIM_ODOM, 100)
-        self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 50)
+        self.clock_pub = self.create_publisher(ClockMsg, names.CLOCK, 10) if gp("publish_clock") else None
+        self.diagnostics = TaskDiagnostics(self, self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 50), "evtol_sim")
         self.disturbance_pub = self.create_publisher(String, names.SIM_DISTURBANCE, LATCHED)
         self.create_service(SetDisturbance, names.SIM_SET_DISTURBANCE, self.on_set_disturbance)
         self.publish_disturbance()
@@ -70,7 +90,7 @@ class SimNode(Node):
             QoSProfile(depth=100, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
         self.create_service(Trigger, names.SIM_RESET, self.on_reset)
         self.schedule = SetpointSchedule()
-        self.last_setpoint_wall = None
+        self.last_setpoint_wall = None      # None: no stream since start or reset (the sim holds hover)
         self.timed_out = False
         self.rejected = 0
         self.accepted = 0
@@ -78,10 +98,16 @@ class SimNode(Node):
         self.overruns = 0
         self.reported_overruns = 0
         self.step_cost_s = 0.0
-        self.wall_start = time.monotonic()
-        self.sim_start = 0.0
-        self.create_timer(min(0.01, 1.0 / self.rate_hz), self.tick)
-        self.create_timer(1.0, self.report)
+        # simulation time: the clock runs from start (held hover included); flight time
+        # (self.sim.sim.time_s) runs while a stream is flown, clock = flight time + offset
+        self.clock_s, self.clock_offset_s = 0.0, 0.0
+        self.next_hold_publish_s = 0.0
+        self.wall_anchor, self.clock_anchor_s = time.monotonic(), 0.0
+        self.window = _StreamWindow(self.clock_s)
+        self.diagnostics.set("setpoints", OK, "no stream: holding hover trim", publish=False)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)    # pacing never waits on /clock, not even its own
+        self.create_timer(min(0.01, 1.0 / self.rate_hz), self.tick, clock=steady)
+        self.create_timer(1.0, self.report, clock=steady)
 
     def _declare_disturbance(self) -> Disturbance:
         """The disturbance parameters (read at start; sim/set_disturbance changes them later).
@@ -135,51 +161,80 @@ class SimNode(Node):
                 raise SetpointError(f"field 'plan_time_s' = {msg.plan_time_s} is not finite")
         except SetpointError as exc:
             self.rejected += 1
-            self.diagnose(DiagnosticStatus.ERROR, f"setpoint rejected: {exc}", {"rejected": self.rejected})
+            self.window.rejected(str(exc))
+            self.diagnostics.set("setpoints", ERROR, f"setpoint rejected: {exc}", {"rejected": self.rejected})
             return
         self.accepted += 1
-        self.schedule.push(msg.plan_time_s, np.append(speeds, elevator), self.sim.sim.time_s)   # [Ω (3), δ_e]
+        now = time.monotonic()
+        t_flight = self.sim.sim.time_s
+        if self.last_setpoint_wall is not None and msg.plan_time_s >= 0 and self.schedule.anchor_s is not None:
+            self.window.setpoint(now, msg.plan_time_s, msg.plan_time_s - (t_flight - self.schedule.anchor_s))
+        self.schedule.push(msg.plan_time_s, np.append(speeds, elevator), t_flight)   # [Ω (3), δ_e]
         if self.last_setpoint_wall is None:
-            first = self.schedule.due(self.sim.sim.time_s)                     # the stream's first
+            first = self.schedule.due(t_flight)                                # the stream's first
             self.sim.set_rotor_speeds(first[:3], first[3])
-            # a jitter buffer: sim time runs this far behind the stream, so each setpoint has
-            # arrived before it is due (delivery jitter would otherwise delay it by that much)
-            self.sim_start, self.wall_start = self.sim.sim.time_s, time.monotonic() + self.buffer_s
-        self.last_setpoint_wall = time.monotonic()
+            # a jitter buffer: flight time starts this long (in wall time) after the stream's
+            # first setpoint, so each setpoint has arrived before it is due (delivery jitter
+            # would otherwise delay it by that much); the clock runs on meanwhile
+            self.clock_offset_s = self.clock_s + self.buffer_s * self.rtf - t_flight
+        self.last_setpoint_wall = now
         if self.timed_out:
             self.timed_out = False
-            self.diagnose(DiagnosticStatus.OK, "setpoints resumed", {})
+            self.diagnostics.set("setpoints", OK, "setpoints resumed")
         if msg.plan_time_s < 0 and self.rtf <= 1.0:
             # an on-arrival setpoint is flown now: the next step may run up to one step ahead
             # of the wall clock (the following tick then waits), so it does not wait for the
-            # step clock (latency: processing only, not up to one physics period)
-            self.tick(lead_s=self.sim.step_s)
+            # step clock, and its state goes out at once whatever the telemetry rate (latency:
+            # processing only, not up to one physics or telemetry period)
+            self.tick(lead_s=self.sim.step_s, publish_now=True)
 
     def on_reset(self, request, response):
         self.sim.reset()
         self.schedule.clear()
-        self.wall_start, self.sim_start = time.monotonic(), 0.0
         self.last_setpoint_wall, self.timed_out = None, False
-        response.success, response.message = True, "reset to the initial near-hover state"
+        self.next_hold_publish_s = self.clock_s
+        self.diagnostics.set("setpoints", OK, "reset: holding hover trim")
+        response.success, response.message = True, "reset to hover trim at the initial altitude"
         return response
 
-    def tick(self, lead_s=0.0):
+    def tick(self, lead_s=0.0, publish_now=False):
         now = time.monotonic()
-        if (self.last_setpoint_wall is not None and not self.timed_out
-                and now - self.last_setpoint_wall > self.timeout_s):
+        if (self.last_setpoint_wall is not None and not self.timed_out and not self.schedule.pending
+                and now - self.last_setpoint_wall > self.timeout_s):   # none for timeout_s, none queued
             self.timed_out = True
-            self.diagnose(DiagnosticStatus.WARN, f"setpoint timeout: none for {self.timeout_s} s, holding last",
-                          {"hold_lift_front_rad_s": self.sim.speeds[0]})
+            self.diagnostics.set("setpoints", WARN, f"setpoint timeout: none for {self.timeout_s} s, holding last",
+                                 {"hold_lift_front_rad_s": self.sim.speeds[0]})
+        target = self.clock_anchor_s + (now - self.wall_anchor) * self.rtf + lead_s
         if self.last_setpoint_wall is None:
-            # idle until the first setpoint: the aircraft waits in its initial near-hover state
-            self.sim_start, self.wall_start = self.sim.sim.time_s, now
-            return
-        target = self.sim_start + (now - self.wall_start) * self.rtf + lead_s
+            self.hold(target)
+        else:
+            self.fly(target - self.clock_offset_s, now, publish_now)
+        if self.last_setpoint_wall is None:
+            self.clock_s = max(self.clock_s, target)
+        else:       # the clock is flight time + offset (the jitter buffer's wait: the target)
+            self.clock_s = max(self.clock_s, min(target, self.sim.sim.time_s + self.clock_offset_s))
+        if self.clock_pub is not None:
+            self.clock_pub.publish(ClockMsg(clock=_time_msg(self.clock_s)))
+
+    def hold(self, target_s):
+        """Hover trim held (no stream): the clock runs, the aircraft and its flight time stay;
+        telemetry at its rate."""
+        due = int((target_s - self.next_hold_publish_s) / self.publish_period_s) + 1
+        if due > HOLD_PUBLISH_MAX:                       # after a stall: no burst of stale messages
+            self.next_hold_publish_s = target_s
+            due = 1
+        for _ in range(max(0, due)):
+            self.clock_s = self.next_hold_publish_s
+            self.publish(self.sim.last_outputs)
+            self.next_hold_publish_s += self.publish_period_s
+
+    def fly(self, target_s, now, publish_now=False):
+        """Flight time stepped up to ``target_s``, publishing every ``publish_every`` steps."""
         budget_end = now + 0.05      # never block the executor for long
         h = self.sim.step_s
-        while self.sim.sim.time_s + 1e-12 < target:
+        while self.sim.sim.time_s + 1e-12 < target_s:
             # the steps due now, up to the next publish, flown in one batch (Simulator.step_many)
-            due = max(1, int(math.ceil((target - self.sim.sim.time_s) / h - 1e-9)))
+            due = max(1, int(math.ceil((target_s - self.sim.sim.time_s) / h - 1e-9)))
             n = min(due, self.publish_every - self.steps % self.publish_every)
             t0 = time.perf_counter()
             t_sim = self.sim.sim.time_s
@@ -192,19 +247,23 @@ class SimNode(Node):
             cost = (time.perf_counter() - t0) / n
             self.step_cost_s = 0.95 * self.step_cost_s + 0.05 * cost if self.steps else cost
             self.steps += n
+            self.clock_s = max(self.clock_s, self.sim.sim.time_s + self.clock_offset_s)
             if self.steps % self.publish_every == 0:
                 self.publish(self.sim.last_outputs)
             if time.monotonic() > budget_end:
                 self.overruns += 1
-                # fall behind gracefully: re-anchor sim time to the wall clock
-                self.sim_start, self.wall_start = self.sim.sim.time_s, time.monotonic()
+                # fall behind gracefully: re-anchor the clock to the wall clock
+                self.clock_anchor_s, self.wall_anchor = self.clock_s, time.monotonic()
                 break
+        if publish_now and self.steps % self.publish_every:
+            self.publish(self.sim.last_outputs)
+        self.next_hold_publish_s = self.clock_s
 
     def publish(self, out):
         s, sim = self.sim.sim.state, self.sim.sim
-        stamp = self.get_clock().now().to_msg()
+        stamp = _time_msg(self.clock_s)        # simulation time, as on /clock (whatever use_sim_time says)
         msg = AircraftState()
-        msg.header.stamp, msg.header.frame_id = stamp, "earth"
+        msg.header.stamp, msg.header.frame_id = stamp, names.ODOM_FRAME
         msg.time_s = sim.time_s
         msg.u_m_s, msg.w_m_s, msg.theta_rad, msg.q_rad_s, msg.x_m, msg.h_m = (float(v) for v in s)
         msg.energy_j = sim.energy_j
@@ -214,11 +273,11 @@ class SimNode(Node):
         msg.ground_speed_m_s = float(math.hypot(s[0], s[1]))
         msg.wind_x_m_s, msg.wind_h_m_s = float(wind_x), float(wind_h)
         anchor = self.schedule.anchor_s
-        msg.plan_time_s = -1.0 if anchor is None else float(sim.time_s - anchor)
+        msg.plan_time_s = -1.0 if anchor is None or self.last_setpoint_wall is None else float(sim.time_s - anchor)
         msg.alpha_rad, msg.lift_n = float(out.alpha_rad), float(out.lift_n)
         self.state_pub.publish(msg)
         rt = RotorTelemetry()
-        rt.header = msg.header
+        rt.header.stamp, rt.header.frame_id = stamp, names.BODY_FRAME
         n = self.aircraft.lift_rotors_per_group
         for i, (name, count) in enumerate((("lift_front", n), ("lift_rear", n), ("cruise", 1))):
             setattr(rt, f"{name}_speed_rad_s", float(self.sim.speeds[i]))
@@ -229,8 +288,9 @@ class SimNode(Node):
         rt.elevator_rad = float(self.sim.elevator_rad)
         self.rotor_pub.publish(rt)
         od = Odometry()
-        od.header.stamp, od.header.frame_id, od.child_frame_id = stamp, "odom", "base_link"
-        # ROS convention: x forward, z up (ENU-like); pitch up positive about −y in that frame
+        od.header.stamp, od.header.frame_id, od.child_frame_id = stamp, names.ODOM_FRAME, names.BODY_FRAME
+        # REP-103: odom x forward, z up; base_link FLU, so nose-up pitch is about −y and the
+        # body-FRD velocities (u, w) and rate q become (u, −w) and −q
         od.pose.pose.position.x, od.pose.pose.position.z = float(s[4]), float(s[5])
         od.pose.pose.orientation.y = float(-math.sin(s[2] / 2))
         od.pose.pose.orientation.w = float(math.cos(s[2] / 2))
@@ -238,27 +298,81 @@ class SimNode(Node):
         od.twist.twist.angular.y = float(-s[3])
         self.odom_pub.publish(od)
 
-    def diagnose(self, level, message, values):
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        # the node's name in its namespace ("sim", "ac1/sim"): several aircraft share /diagnostics
-        st = DiagnosticStatus(level=level, name=self.get_fully_qualified_name().lstrip("/"), message=message,
-                              hardware_id="evtol_sim")
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr.status = [st]
-        self.diag_pub.publish(arr)
-        if level != DiagnosticStatus.OK:
-            self.get_logger().warn(message)
-
     def report(self):
+        """Every task's status, once a second: timing, setpoints, and the stream against the clock."""
         budget = 1.0 / (self.rate_hz * self.rtf)
         new_overruns = self.overruns - self.reported_overruns
         self.reported_overruns = self.overruns
-        self.diagnose(DiagnosticStatus.OK if new_overruns == 0 else DiagnosticStatus.WARN,
-                      "timing" if new_overruns == 0 else f"timing: {new_overruns} overruns in the last second",
-                      {"steps": self.steps, "step_cost_s": f"{self.step_cost_s:.6f}", "step_budget_s": f"{budget:.6f}",
-                       "overruns": self.overruns, "numeric_fallback_steps": self.sim.fallback_steps, "sim_time_s": f"{self.sim.sim.time_s:.3f}",
-                       "setpoints_accepted": self.accepted, "setpoints_rejected": self.rejected})
+        self.diagnostics.set(
+            "timing", OK if new_overruns == 0 else WARN,
+            "timing" if new_overruns == 0 else f"{new_overruns} overruns in the last second",
+            {"steps": self.steps, "step_cost_s": f"{self.step_cost_s:.6f}", "step_budget_s": f"{budget:.6f}",
+             "overruns": self.overruns, "numeric_fallback_steps": self.sim.fallback_steps,
+             "sim_time_s": f"{self.sim.sim.time_s:.3f}", "clock_s": f"{self.clock_s:.3f}",
+             "setpoints_accepted": self.accepted, "setpoints_rejected": self.rejected}, publish=False)
+        window, self.window = self.window, _StreamWindow(self.clock_s)
+        counts = {"setpoints_accepted": self.accepted, "setpoints_rejected": self.rejected}
+        if window.rejections:
+            self.diagnostics.set("setpoints", ERROR, f"{len(window.rejections)} rejected in the last second; "
+                                 f"last: {window.rejections[-1]}", counts, publish=False)
+        elif self.timed_out:
+            self.diagnostics.set("setpoints", WARN, f"setpoint timeout: none for {self.timeout_s} s, holding last",
+                                 counts, publish=False)
+        elif self.last_setpoint_wall is None:
+            self.diagnostics.set("setpoints", OK, "no stream: holding hover trim", counts, publish=False)
+        else:
+            self.diagnostics.set("setpoints", OK, "setpoints flowing", counts, publish=False)
+        self.diagnostics.set(*window.stream_status(self.buffer_s * self.rtf, self.clock_s, self.rtf), publish=False)
+        self.diagnostics.publish_all()
+
+
+class _StreamWindow:
+    """What the setpoints of one report period said about the stream against the sim's clock:
+    each one's lead on flight time when it arrived (plan time − the sim's plan time)."""
+
+    def __init__(self, clock_s):
+        self.wall0, self.clock0 = time.monotonic(), clock_s
+        self.first = self.last = None          # (wall, plan time) of the period's first and last setpoints
+        self.min_lead_s = self.max_lead_s = None
+        self.rejections = []
+
+    def rejected(self, reason):
+        self.rejections.append(reason)
+
+    def setpoint(self, wall, plan_time_s, lead_s):
+        self.first = self.first or (wall, plan_time_s)
+        self.last = (wall, plan_time_s)
+        self.min_lead_s = lead_s if self.min_lead_s is None else min(self.min_lead_s, lead_s)
+        self.max_lead_s = lead_s if self.max_lead_s is None else max(self.max_lead_s, lead_s)
+
+    def stream_status(self, buffer_s, clock_s, rtf):
+        """("stream", level, message, values): WARN when a setpoint arrived more than the jitter
+        buffer after it was due (the stream lags: it is flown late), or more than the buffer plus
+        STREAM_LEAD_WARN_S of wall time ahead (it leads: its setpoints pile up), naming both rates."""
+        if self.first is None:
+            return "stream", OK, "no timed setpoints in the last second", {}
+        wall = time.monotonic()
+        sim_rate = (clock_s - self.clock0) / max(wall - self.wall0, 1e-9)
+        span = self.last[0] - self.first[0]
+        stream_rate = (self.last[1] - self.first[1]) / span if span > 0.2 else float("nan")
+        values = {"stream_rate": f"{stream_rate:.3f}", "sim_rate": f"{sim_rate:.3f}", "jitter_buffer_s": f"{buffer_s:.3f}",
+                  "min_lead_s": f"{self.min_lead_s:.3f}", "max_lead_s": f"{self.max_lead_s:.3f}"}
+        stream = "n/a" if math.isnan(stream_rate) else f"{stream_rate:.2f}"
+        rates = (f"the stream runs at {stream} plan s per wall s, the sim at {sim_rate:.2f} sim s per wall s "
+                 f"(real_time_factor {rtf:g})")
+        if self.min_lead_s < -buffer_s:
+            return ("stream", WARN, f"setpoint stream lags the sim's clock by {-self.min_lead_s:.2f} s, more than its "
+                    f"{buffer_s:.2f} s jitter buffer: {rates}", values)
+        if self.max_lead_s > buffer_s + STREAM_LEAD_WARN_S * rtf:
+            return ("stream", WARN, f"setpoint stream leads the sim's clock by {self.max_lead_s:.2f} s, more than its "
+                    f"{buffer_s:.2f} s jitter buffer and {STREAM_LEAD_WARN_S * rtf:.1f} s ({STREAM_LEAD_WARN_S:.0f} s "
+                    f"of wall time): {rates}", values)
+        return "stream", OK, "stream on the sim's clock", values
+
+
+def _time_msg(seconds: float) -> Time:
+    sec = int(math.floor(seconds))
+    return Time(sec=sec, nanosec=min(int(round((seconds - sec) * 1e9)), 999_999_999))
 
 
 def main(args=None):

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from evtol_planner.model.aircraft import Aircraft, ModelOutputs, evaluate_model
+from evtol_planner.model.aircraft import Aircraft, ModelOutputs, evaluate_model, hover_trim
 from evtol_planner.model.bem import propeller_root_cells, station_geometry
 from evtol_planner.model.dynamics import rotor_axial_speeds_m_s
 
@@ -101,6 +101,11 @@ class SetpointSchedule:
         return np.asarray(v0) + w * (np.asarray(v1) - np.asarray(v0))
 
     @property
+    def pending(self) -> bool:
+        """Setpoints queued that are not due yet (the sim is not holding the last one)."""
+        return bool(self._queue)
+
+    @property
     def anchor_s(self):
         """Sim time of the stream's plan time 0 (None before a stream)."""
         return self._anchor_s
@@ -140,18 +145,20 @@ class Simulator:
         self.fallback_steps = 0       # steps the compiled kernels did not converge: numeric
         self.retried_steps = 0        # kernel attempts that did not converge
         self.reseeded_steps = 0       # steps a kernel flew from freshly found canonical roots
+        omega_hover = hover_trim(aircraft, float(aircraft.initial_state(altitude_m)[5]))[0]
+        self.hover_speeds_rad_s = np.array([omega_hover, omega_hover, 0.0])     # lift at hover trim, cruise stopped
         self.reset()
 
     def reset(self, disturbance: Disturbance | None = None):
-        """Back to the initial near-hover state at time 0; the disturbances start over (with
-        ``disturbance``: that one from now on)."""
+        """Back to the initial near-hover state at time 0, the lift rotors at hover trim; the
+        disturbances start over (with ``disturbance``: that one from now on)."""
         if disturbance is not None:
             self.disturbance = disturbance
         state = self.aircraft.initial_state(self.altitude_m)
         self.field = DisturbanceField(self.disturbance, self.step_s, float(state[5]))
         self.env = self.field.environments(0.0)[:, 0]     # the last step's environment
         self.sim = SimState(0.0, state, 0.0)
-        self.speeds = np.zeros(3)
+        self.speeds = self.hover_speeds_rad_s.copy()
         self.elevator_rad = 0.0
         self._phi = None              # inflow angles, the kernel's (node) order
         self._pieces = None

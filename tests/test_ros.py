@@ -122,7 +122,8 @@ def _flown_against_plan(states, plan, seconds):
     ``seconds`` of plan time: the flown AircraftStates against the TransitionPlan as recorded,
     at the same plan time."""
     import numpy as np
-    t = np.array([s.time_s for s in states])
+    states = [s for s in states if s.plan_time_s >= 0]        # not the held hover before the stream
+    t = np.array([s.plan_time_s for s in states])
     flown = t <= seconds + 1e-6
     assert t[flown][-1] > seconds - 0.1
     h_dev = np.array([s.h_m for s in states])[flown] - np.interp(t[flown], plan.time_s, plan.h_m)
@@ -130,7 +131,7 @@ def _flown_against_plan(states, plan, seconds):
     def horizontal(u, w, th):
         return np.asarray(u) * np.cos(th) + np.asarray(w) * np.sin(th)
     last = states[int(np.flatnonzero(flown)[-1])]
-    planned_speed = np.interp(last.time_s, plan.time_s, horizontal(plan.u_m_s, plan.w_m_s, plan.theta_rad))
+    planned_speed = np.interp(last.plan_time_s, plan.time_s, horizontal(plan.u_m_s, plan.w_m_s, plan.theta_rad))
     speed_error = horizontal(last.u_m_s, last.w_m_s, last.theta_rad) / planned_speed - 1
     print(f"flown − planned altitude: max |·| {np.abs(h_dev).max():.3f} m; final speed {100 * speed_error:+.2f} %")
     return float(np.abs(h_dev).max()), float(speed_error)
@@ -228,4 +229,4 @@ def test_two_aircraft_in_one_domain_fly_their_own_plans(tmp_path):
         plan, _, flown, rotors = collect(bag)              # the Rerun export finds them under NS
         assert plan is not None and len(flown) > 100 and len(rotors) > 100
         assert list(bag.glob("*.rrd"))
-    assert {"ac1/sim", "ac2/sim"} <= statuses, statuses
+    assert {"ac1/sim: timing", "ac2/sim: timing", "ac1/planner: solver", "ac2/planner: solver"} <= statuses, statuses

@@ -162,7 +162,7 @@ def test_setpoint_stream_stop_is_reported_held_and_resumed(peer):
     print(f"timeout WARN {delay:.3f} s after the last setpoint")
     assert 0.5 <= delay <= 0.7
     n = len(got["rotors"])
-    assert _spin_for(node, 1.0, lambda: len(got["rotors"]) > n + 100)   # holds, keeps integrating
+    assert _spin_for(node, 1.0, lambda: len(got["rotors"]) > n + 70)    # holds, keeps integrating (100 Hz telemetry)
     assert all(r.lift_front_speed_rad_s == 101.0 for r in got["rotors"][-50:])
     resumed_at = time.monotonic()
     pub.publish(_hover(102.0))
@@ -186,7 +186,7 @@ def test_setpoints_are_flown_at_their_plan_times_not_on_arrival(peer):
                                        plan_time_s=t))
     assert _spin_for(node, 10, lambda: len(got["state"]) > start_index + 300)
     stamp = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)
-    time_of = {stamp(s): s.time_s for s in got["state"][start_index:]}
+    time_of = {stamp(s): s.time_s for s in got["state"][start_index:] if s.plan_time_s >= 0}   # flown, not held
     pairs = np.array([(time_of[stamp(r)], r.lift_front_speed_rad_s) for r in got["rotors"]
                       if stamp(r) in time_of])
     ramp = pairs[(pairs[:, 1] > 100.5) & (pairs[:, 1] < 119.0)]
@@ -264,3 +264,48 @@ def test_burst_of_setpoints_all_taken_and_recorded(peer):
     with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts["/planner/rotor_setpoints"] == burst + 1
+
+
+@pytest.mark.parametrize("peer, word", [(["-p", "real_time_factor:=4.0"], "lags"),
+                                        (["-p", "real_time_factor:=0.25"], "leads")], indirect=["peer"])
+def test_a_stream_off_the_sims_clock_is_reported_naming_both_rates(peer, word):
+    """A stream timed for real time (plan time = wall time since its start, 50 Hz) into a sim at
+    4× falls behind the sim's clock, and into one at 0.25× runs ahead of it: both are WARNed on
+    `sim: stream` with the two rates, and never silently flown."""
+    from evtol_msgs.msg import RotorSpeedSetpoint
+    node, pub, got, sim, _ = peer
+    start = time.monotonic()
+    while time.monotonic() - start < 6.0:
+        pub.publish(RotorSpeedSetpoint(lift_front_rad_s=100.0, lift_rear_rad_s=100.0, cruise_rad_s=50.0,
+                                       plan_time_s=time.monotonic() - start))
+        _spin_for(node, 0.02)
+    _spin_for(node, 1.2)
+    stream = [(st.level, st.message) for _, m in got["diag"] for st in m.status if st.name == "sim: stream"]
+    warned = [text for level, text in stream if level == b"\x01" or level == 1]
+    print(warned[0] if warned else stream)
+    assert warned and all(f"setpoint stream {word} the sim's clock" in text for text in warned)
+    rtf = 4.0 if word == "lags" else 0.25
+    assert any("the stream runs at 1.0" in text or "the stream runs at 0.9" in text for text in warned)
+    assert all(f"real_time_factor {rtf:g})" in text for text in warned)
+
+
+def test_each_task_has_its_own_status_republished_every_second(peer):
+    """/diagnostics carries one status per task, `sim: setpoints`, `sim: timing`, `sim: stream`,
+    each every second with its current level: after a stopped stream the setpoints task stays
+    WARN in every report while the timing task beside it is OK (one name for both would let the
+    OK mask the WARN)."""
+    node, pub, got, sim, _ = peer
+    for _ in range(10):
+        pub.publish(_hover(101.0))
+        _spin_for(node, 0.02)
+    stopped = time.monotonic()
+    _spin_for(node, 3.5)
+    reports = [{st.name: st for st in m.status} for t, m in got["diag"] if t > stopped + 0.8 and len(m.status) > 1]
+    assert len(reports) >= 2, [len(m.status) for _, m in got["diag"]]
+    level = lambda v: v[0] if isinstance(v, bytes) else int(v)
+    for report in reports:
+        assert {"sim: setpoints", "sim: timing", "sim: stream"} <= set(report)
+        assert level(report["sim: setpoints"].level) == 1 and "setpoint timeout" in report["sim: setpoints"].message
+        assert level(report["sim: timing"].level) == 0
+    times = [t for t, m in got["diag"] if t > stopped + 0.8 and len(m.status) > 1]
+    assert all(0.8 < b - a < 1.2 for a, b in zip(times, times[1:]))

@@ -27,7 +27,8 @@ def collect(path):
                 plans = []            # a new execution starts over
             plans.append(msg)
         elif type_name == "evtol_msgs/msg/AircraftState":
-            states.append([msg.time_s] + [getattr(msg, k) for k, _ in STATES])
+            if msg.plan_time_s >= 0:          # flown, not the sim's held hover before a stream
+                states.append([msg.time_s] + [getattr(msg, k) for k, _ in STATES])
         else:
             rotors.append([log_ns] + [getattr(msg, f"{g}_{f}") for g in GROUPS for f in ("speed_rad_s", "power_w")])
     plan, replans = (plans[0], plans[1:]) if plans else (None, [])
