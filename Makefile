@@ -33,7 +33,12 @@ $(STAMPS)/msgs: $(STAMPS)/deps $(wildcard msgs_schemas/evtol_msgs/*/*) msgs_sche
 	@rm -f build-msgs.log
 	@touch $@
 
-$(STAMPS)/project: $(STAMPS)/msgs
+# the project as a ROS package in the venv's prefix: ament index, package.xml, params, lib/evtol_planner
+$(STAMPS)/rospkg: $(STAMPS)/deps package.xml $(wildcard evtol_planner/configs/ros/*.yaml) evtol_planner/ros_package.py
+	$(PY) -m evtol_planner.ros_package install $(VENV) > /dev/null
+	@touch $@
+
+$(STAMPS)/project: $(STAMPS)/msgs $(STAMPS)/rospkg
 	@touch $@
 
 msgs: $(STAMPS)/msgs

@@ -136,6 +136,8 @@ def run(args) -> int:
         # an empty ROS parameter value does not parse: always pass a path
         # every node in the aircraft's namespace: its relative names (names.py) resolve there
         remap = ["-r", f"__ns:={namespace}"]
+        if namespace != "/":         # one clock per aircraft (its sim's), for use_sim_time users too
+            remap += ["-r", f"{names.CLOCK}:={namespace.rstrip('/')}{names.CLOCK}"]
         common = ["--ros-args", *remap, "-p", f"config:={config}", "-p",
                   f"real_time_factor:={float(args.real_time_factor)}"]
         if args.record:

@@ -199,11 +199,29 @@ def test_two_aircraft_in_one_domain_fly_their_own_plans(tmp_path):
         cmd = [str(Path(sys.executable).parent / "evtol-planner"), "run", "--namespace", ns, "--intervals", "20",
                "--final-speed-m-s", str(speed), "--fly-seconds", "3", "--real-time-factor", "0.5",
                "--physics-rate-hz", "100", "--record", str(tmp_path), "--name", ns[1:]]
-        procs[ns] = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        procs[ns] = subprocess.Popen(cmd, stdout=open(tmp_path / f"{ns[1:]}.log", "w"), stderr=subprocess.STDOUT)
         time.sleep(1.5)
+    # each sim's clock is in its aircraft's namespace (run remaps /clock), none on the root /clock
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    context = rclpy.Context()           # a context of its own: this module's fixture may hold the default
+    context.init()
+    listener = rclpy.create_node("clock_listener", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(listener)
+    clocks = {name: [] for name in ("/ac1/clock", "/ac2/clock", "/clock")}
+    for name in clocks:
+        listener.create_subscription(Clock, name, clocks[name].append, 10)
+    end = time.monotonic() + 600
+    while time.monotonic() < end and any(p.poll() is None for p in procs.values()):
+        executor.spin_once(timeout_sec=0.05)
+    listener.destroy_node()
+    context.shutdown()
+    assert clocks["/ac1/clock"] and clocks["/ac2/clock"] and not clocks["/clock"], {k: len(v) for k, v in clocks.items()}
     for ns, proc in procs.items():
-        out, _ = proc.communicate(timeout=600)
-        print(ns, out[-2500:])
+        proc.wait(timeout=60)
+        print(ns, (tmp_path / f"{ns[1:]}.log").read_text()[-2500:])
         assert proc.returncode == 0, ns
     statuses = set()
     for ns, speed in (("/ac1", 40.0), ("/ac2", 45.0)):
