@@ -9,8 +9,9 @@ retries and all) and in steady hover, for the compiled kernel and the numpy mode
 baseline, same process). Targets: ≥ 50× real time in fast mode at 200 Hz; < 25 % of a core
 at 200 Hz real time; p99 setpoint → state latency ≤ 5 ms.
 
-Latency: the sim node runs as its own process at 200 Hz, real time, publishing every step (an
-on-arrival setpoint is flown at once, the sim then running up to one step ahead of the clock);
+Latency: the sim node runs as its own process at 200 Hz, real time, publishing every step, at
+its default telemetry rate (100 Hz) and at 50 Hz (an on-arrival setpoint is flown at once and
+its state published at once, the sim then running up to one step ahead of the clock);
 this process publishes setpoints to be applied on arrival (plan_time_s < 0), each with a
 distinct front lift-rotor speed, and takes the latency of each as the time from its publish
 call to the arrival of the first /sim/rotors message that flew it. The node's CPU time over
@@ -133,7 +134,7 @@ def latency(seconds, physics_rate_hz=RATE_HZ, publish_rate_hz=0.0):
             rclpy.spin_once(node, timeout_sec=0.1)
             if time.monotonic() > deadline:
                 raise RuntimeError("sim node did not come up within 60 s")
-        # the first setpoint starts the sim (it idles before); let it settle for a second
+        # the first setpoint starts the flight (the sim holds hover before); let it settle for a second
         pub.publish(RotorSpeedSetpoint(lift_front_rad_s=omega, lift_rear_rad_s=omega, cruise_rad_s=60.0, plan_time_s=-1.0))
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
@@ -183,13 +184,16 @@ def main():
     ap.add_argument("--latency-seconds", type=float, default=20.0)
     ap.add_argument("--skip-latency", action="store_true")
     ap.add_argument("--latency-only", action="store_true")
+    ap.add_argument("--publish-rates-hz", default="0,100,50",
+                    help="telemetry rates of the latency runs, comma-separated (0 = every step)")
     args = ap.parse_args()
     lines = [] if args.latency_only else throughput()
     for line in lines:
         print(line, flush=True)
     if not args.skip_latency:
-        for rate, publish in ((RATE_HZ, 0.0),):
-            for line in latency(args.latency_seconds, rate, publish):
+        # every step (the baseline), the node's default telemetry rate (100 Hz) and 50 Hz
+        for publish in (float(v) for v in args.publish_rates_hz.split(",")):
+            for line in latency(args.latency_seconds, RATE_HZ, publish):
                 print(line, flush=True)
 
 

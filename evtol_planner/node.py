@@ -264,19 +264,21 @@ class PlannerNode(Node):
     def plan_time_s(self):
         """The stream's plan time, on the sim's clock: once the sim flies this stream, the
         latest state's plan time, moved on by the wall time since it arrived at the sim's
-        clock rate (``sim_rate``), plus a lead of STREAM_LEAD_S wall seconds at that rate (the
-        sim's jitter buffer and a margin). A sim at any real_time_factor, or one that falls
+        clock rate (``sim_rate``), plus the lead of ``stream_lead_s`` at that rate. A sim at
+        any real_time_factor, or one that falls
         behind on an overloaded machine, sets the pace, and setpoints and the tracking law's
-        states stay that lead apart. Before that, wall time at the sim's clock rate; never
-        backwards (a plan time going back would start a new stream on the sim)."""
+        states stay that lead apart. Before that, wall time since the start at the sim's clock
+        rate plus the lead; never backwards (a plan time going back would start a new stream
+        on the sim)."""
         guidance, start = self.execution
         now = time.monotonic()
         rate = self.sim_rate()
-        t = (now - start) * rate
+        lead_s = self.stream_lead_s(guidance) * rate
+        t = (now - start) * rate + lead_s
         s, received = self.latest_state, self.latest_state_wall
-        if s is not None and received >= start and 0.0 <= s.plan_time_s <= t + max(1.0, rate):
+        if s is not None and received >= start and 0.0 <= s.plan_time_s <= t + max(1.0, rate):   # this stream's
             sim_t = s.plan_time_s + (now - received) * rate     # the sim's plan time now
-            t = sim_t + self.stream_lead_s(guidance) * rate
+            t = sim_t + lead_s
         self._stream_t = max(self._stream_t, t)
         return self._stream_t
 

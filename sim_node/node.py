@@ -9,8 +9,11 @@ telemetry rate with ``plan_time_s`` = −1. Flight time (``AircraftState.time_s`
 the disturbances) starts with the stream."""
 from __future__ import annotations
 
+import functools
 import json
 import math
+import sys
+import threading
 import time
 
 import numpy as np
@@ -51,12 +54,21 @@ def _range(lo, hi, text):
                                floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
 
 
+def _locked(method):
+    """Runs ``method`` under the node's lock (the step loop is another thread)."""
+    @functools.wraps(method)
+    def run(self, *args):
+        with self.lock:
+            return method(self, *args)
+    return run
+
+
 class SimNode(Node):
     def __init__(self):
         super().__init__("sim")
         self.declare_parameter("config", "", ParameterDescriptor(description="aircraft YAML ('' = default)", read_only=True))
         self.declare_parameter("physics_rate_hz", 200.0, _range(1.0, 2000.0, "fixed RK4 step rate"))
-        self.declare_parameter("publish_rate_hz", 100.0, _range(0.0, 2000.0, "telemetry rate per sim second: state, "
+        self.declare_parameter("publish_rate_hz", 50.0, _range(0.0, 2000.0, "telemetry rate per sim second: state, "
                                                                "rotors, odometry (0 = every step)"))
         self.declare_parameter("real_time_factor", 1.0, _range(0.01, 1000.0, "sim seconds per wall second"))
         self.declare_parameter("publish_clock", True, ParameterDescriptor(
@@ -106,8 +118,41 @@ class SimNode(Node):
         self.window = _StreamWindow(self.clock_s)
         self.diagnostics.set("setpoints", OK, "no stream: holding hover trim", publish=False)
         steady = Clock(clock_type=ClockType.STEADY_TIME)    # pacing never waits on /clock, not even its own
-        self.create_timer(min(0.01, 1.0 / self.rate_hz), self.tick, clock=steady)
         self.create_timer(1.0, self.report, clock=steady)
+        # the step loop is a thread of its own, not an executor timer: an executor turn costs
+        # far more than a tick's physics (benchmarks/sim.py), and the executor then wakes only
+        # for setpoints and services; every callback that touches the simulation takes the lock
+        self.lock = threading.RLock()
+        self.tick_period_s = min(0.01, 1.0 / self.rate_hz)
+        self.stopping = threading.Event()
+        # the executor's thread takes the GIL from the step loop within 0.5 ms, not Python's
+        # default 5 ms: a setpoint's latency to its state is then its processing
+        sys.setswitchinterval(0.0005)
+        self.stepper = threading.Thread(target=self.run_steps, name="sim-steps", daemon=True)
+        self.stepper.start()
+
+    def run_steps(self):
+        next_tick = time.monotonic()
+        while not self.stopping.is_set():
+            try:
+                with self.lock:
+                    self.tick()
+            except Exception as exc:     # shutdown under a publish ends the loop; anything else is reported
+                if self.stopping.is_set() or not self.context.ok():
+                    return
+                self.get_logger().error(f"step loop: {type(exc).__name__}: {exc}")
+            next_tick += self.tick_period_s
+            delay = next_tick - time.monotonic()
+            if delay > 0:
+                self.stopping.wait(delay)
+            else:
+                next_tick = time.monotonic()    # behind: tick() re-anchors; no burst of ticks
+
+    def destroy_node(self):
+        self.stopping.set()
+        if self.stepper.is_alive():
+            self.stepper.join(timeout=2.0)
+        super().destroy_node()
 
     def _declare_disturbance(self) -> Disturbance:
         """The disturbance parameters (read at start; sim/set_disturbance changes them later).
@@ -127,6 +172,7 @@ class SimNode(Node):
     def publish_disturbance(self):
         self.disturbance_pub.publish(String(data=self.sim.disturbance.to_json()))
 
+    @_locked
     def on_set_disturbance(self, request, response):
         """Bad JSON or values are refused with the field and its range; the world is unchanged."""
         try:
@@ -144,6 +190,7 @@ class SimNode(Node):
         return response
 
     # -- callbacks ---------------------------------------------------------------------------
+    @_locked
     def on_setpoint(self, msg: RotorSpeedSetpoint):
         """Takes this setpoint and every one already queued behind it (up to
         ``SETPOINT_DRAIN_MAX``, ros_main.take_queued): a burst costs one executor turn, not one
@@ -188,6 +235,7 @@ class SimNode(Node):
             # processing only, not up to one physics or telemetry period)
             self.tick(lead_s=self.sim.step_s, publish_now=True)
 
+    @_locked
     def on_reset(self, request, response):
         self.sim.reset()
         self.schedule.clear()
@@ -298,6 +346,7 @@ class SimNode(Node):
         od.twist.twist.angular.y = float(-s[3])
         self.odom_pub.publish(od)
 
+    @_locked
     def report(self):
         """Every task's status, once a second: timing, setpoints, and the stream against the clock."""
         budget = 1.0 / (self.rate_hz * self.rtf)

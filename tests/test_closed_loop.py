@@ -164,7 +164,7 @@ def test_ros_closed_loop_run_under_the_gust_holds_the_bounds_where_open_loop_doe
     plan, replans, states, _ = collect(bag)
     assert plan is not None and plan.start_time_s == 0.0
     assert len(replans) == closed["replans"] - closed["failed_replans"] and len(replans) > 3
-    assert all(r.start_time_s > 0 for r in replans) and len(states) > 1000
+    assert all(r.start_time_s > 0 for r in replans) and len(states) > 800        # 17 s at 50 Hz
     assert list(bag.glob("*.rrd"))
     open_, _ = _run(tmp_path, "open", *gust)
     for key in ("final_speed_m_s", "planned_final_speed_m_s", "max_altitude_deviation_m", "energy_j", "replans",

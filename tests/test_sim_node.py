@@ -162,7 +162,7 @@ def test_setpoint_stream_stop_is_reported_held_and_resumed(peer):
     print(f"timeout WARN {delay:.3f} s after the last setpoint")
     assert 0.5 <= delay <= 0.7
     n = len(got["rotors"])
-    assert _spin_for(node, 1.0, lambda: len(got["rotors"]) > n + 70)    # holds, keeps integrating (100 Hz telemetry)
+    assert _spin_for(node, 1.0, lambda: len(got["rotors"]) > n + 35)    # holds, keeps integrating (50 Hz telemetry)
     assert all(r.lift_front_speed_rad_s == 101.0 for r in got["rotors"][-50:])
     resumed_at = time.monotonic()
     pub.publish(_hover(102.0))
@@ -184,7 +184,7 @@ def test_setpoints_are_flown_at_their_plan_times_not_on_arrival(peer):
         t = k / 100
         pub.publish(RotorSpeedSetpoint(lift_front_rad_s=100.0 + 20.0 * t, lift_rear_rad_s=100.0, cruise_rad_s=50.0,
                                        plan_time_s=t))
-    assert _spin_for(node, 10, lambda: len(got["state"]) > start_index + 300)
+    assert _spin_for(node, 10, lambda: any(s.plan_time_s > 1.2 for s in got["state"][start_index:]))   # past the ramp
     stamp = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)
     time_of = {stamp(s): s.time_s for s in got["state"][start_index:] if s.plan_time_s >= 0}   # flown, not held
     pairs = np.array([(time_of[stamp(r)], r.lift_front_speed_rad_s) for r in got["rotors"]

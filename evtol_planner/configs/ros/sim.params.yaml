@@ -4,7 +4,7 @@
   ros__parameters:
     config: ""                       # aircraft YAML ("" = the default aircraft)
     physics_rate_hz: 200.0           # fixed RK4 step rate
-    publish_rate_hz: 100.0           # telemetry per sim second (0 = every step), ≤ 200 per wall second
+    publish_rate_hz: 50.0            # telemetry per sim second (0 = every step), ≤ 200 per wall second
     real_time_factor: 1.0            # sim seconds per wall second
     publish_clock: true              # rosgraph_msgs/Clock on /clock
     setpoint_timeout_s: 0.5          # WARN when setpoints stop
