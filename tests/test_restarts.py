@@ -91,27 +91,31 @@ def test_run_survives_a_killed_node_and_reports_it(victim, when, tmp_path):
 
 def _assert_rotors_follow_the_setpoints(bag, since_ns):
     """Each /sim/rotors message logged after ``since_ns`` carries the lift and cruise speeds of
-    the setpoint logged just before it, within 2 rad/s (the 50 ms jitter buffer at the lift
-    rotors' fastest change)."""
+    the stream's setpoints at its plan time (that of the /sim/state published with it, the same
+    stamp), within 2 rad/s: the restarted sim flies the rest of the stream, on its plan axis."""
     import numpy as np
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
-    setpoints, rotors = [], []
+    setpoints, rotors, plan_time = [], [], {}
+    stamp = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         for conn, t_ns, raw in reader.messages():
             if conn.topic == "/planner/rotor_setpoints":
                 m = reader.deserialize(raw, conn.msgtype)
-                setpoints.append((t_ns, m.lift_front_rad_s, m.cruise_rad_s))
+                if m.plan_time_s >= 0:
+                    setpoints.append((m.plan_time_s, m.lift_front_rad_s, m.cruise_rad_s))
+            elif conn.topic == "/sim/state" and t_ns > since_ns:
+                m = reader.deserialize(raw, conn.msgtype)
+                if m.plan_time_s >= 0:                      # flying a stream, not holding hover
+                    plan_time[stamp(m)] = m.plan_time_s
             elif conn.topic == "/sim/rotors" and t_ns > since_ns:
                 m = reader.deserialize(raw, conn.msgtype)
-                rotors.append((t_ns, m.lift_front_speed_rad_s, m.cruise_speed_rad_s))
-    assert len(rotors) > 50 and setpoints
-    sp = np.array(setpoints)
-    diffs = []
-    for t_ns, lift, cruise in rotors:
-        i = np.searchsorted(sp[:, 0], t_ns) - 1
-        if i >= 0:
-            diffs.append(max(abs(lift - sp[i, 1]), abs(cruise - sp[i, 2])))
+                rotors.append((stamp(m), m.lift_front_speed_rad_s, m.cruise_speed_rad_s))
+    flown = [(plan_time[k], lift, cruise) for k, lift, cruise in rotors if k in plan_time]
+    assert len(flown) > 50 and setpoints
+    sp = np.array(sorted(setpoints))
+    diffs = [max(abs(lift - np.interp(t, sp[:, 0], sp[:, 1])), abs(cruise - np.interp(t, sp[:, 0], sp[:, 2])))
+             for t, lift, cruise in flown if t <= sp[-1, 0]]
     print(f"restarted sim vs stream: median {np.median(diffs):.2f}, 90th percentile {np.percentile(diffs, 90):.2f} rad/s")
     assert np.median(diffs) < 2.0
 
