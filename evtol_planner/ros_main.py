@@ -44,19 +44,20 @@ def run_node(make_node, program: str, threads: int = 1, args=None):
             rclpy.shutdown()
 
 
-def take_queued(subscription, limit: int):
+def take_queued(subscription, limit: int, with_info: bool = False):
     """Up to ``limit`` messages already queued on ``subscription``, taken now, in order.
 
     Called from the subscription's own callback, this drains a burst in one executor turn:
     rclpy's executor rebuilds its wait set from every entity of the node for each callback
     (~1 ms per message in these nodes), which would cap a node's intake at ~500–1000
     messages/s, while a take costs tens of µs. (This is how Executor._take_subscription
-    takes a message; raw subscriptions give bytes.)"""
+    takes a message; raw subscriptions give bytes.) With ``with_info``: (message, message info)
+    pairs, the info a dict with the DDS ``source_timestamp`` and ``received_timestamp`` in ns."""
     taken = []
     with subscription.handle:
         for _ in range(limit):
             message = subscription.handle.take_message(subscription.msg_type, subscription.raw)
             if message is None:
                 break
-            taken.append(message[0])
+            taken.append(message if with_info else message[0])
     return taken

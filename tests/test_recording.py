@@ -355,3 +355,41 @@ def test_bags_keep_their_qos_and_type_hashes_and_replay_with_them(node, tmp_path
         assert got and got[0].energy_j == 1.4e7
     finally:
         stop(player, signal.SIGINT)
+
+
+def test_timestamps_come_from_the_message_info_not_from_when_the_queue_was_drained(node, tmp_path):
+    """The recorder is stopped (SIGSTOP) for 1 s while states go out at 50 Hz; it receives
+    them after SIGCONT. Each message is published at its source time and logged at its
+    receive time (the DDS message info, as rosbag2 does): read back with the mcap reader, the
+    publish times keep the 20 ms spacing through the stop (drain times would show a 1 s gap and
+    then a burst), and the log times are the receive times, at most a few ms after publishing
+    outside the stop."""
+    from mcap.reader import make_reader
+    folder = tmp_path / "rec"
+    proc = _start_recorder(folder)
+
+    def during(i):
+        if i == 50:
+            proc.send_signal(signal.SIGSTOP)
+        elif i == 100:
+            proc.send_signal(signal.SIGCONT)
+        return False
+    try:
+        _publish_states(node, 150, 50.0, during)
+    finally:
+        proc.send_signal(signal.SIGCONT)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    with open(find_mcap(folder), "rb") as f:
+        records = [(m.log_time, m.publish_time) for _, c, m in make_reader(f).iter_messages() if c.topic == "/sim/state"]
+    assert len(records) == 150
+    log = np.array([r[0] for r in records], dtype=np.int64)
+    published = np.array([r[1] for r in records], dtype=np.int64)
+    gaps = np.diff(published) / 1e9
+    print(f"publish-time gaps: median {np.median(gaps) * 1e3:.1f} ms, max {gaps.max() * 1e3:.1f} ms; "
+          f"log-time gap max {np.diff(log).max() / 1e6:.0f} ms")
+    assert gaps.max() < 0.1 and np.median(gaps) == pytest.approx(0.02, abs=0.005)
+    lag = (log - published) / 1e9
+    assert np.all(lag >= 0) and np.all(lag[:45] < 0.05) and np.all(lag[105:] < 0.05)
+    assert lag[60] > 0.5                                    # received after the stop: logged then

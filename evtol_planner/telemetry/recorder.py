@@ -269,6 +269,15 @@ class McapBagWriter:
                 "custom_data": None, "ros_distro": "jazzy"}
 
 
+def _times_ns(info) -> tuple[int, int]:
+    """(log time, publish time) of a message from its DDS message info: received and source
+    timestamps in ns (rmw's, the system clock); the current time where one is missing."""
+    now = time.time_ns()
+    received = int(info.get("received_timestamp") or 0) if isinstance(info, dict) else 0
+    source = int(info.get("source_timestamp") or 0) if isinstance(info, dict) else 0
+    return (received or now), (source or received or now)
+
+
 def message_class(type_name: str):
     """The rclpy message class of a recorded type name (``pkg/msg/T``, or an action's feedback
     topic type ``pkg/action/X_FeedbackMessage``: rosidl's X.Impl.FeedbackMessage)."""
@@ -326,11 +335,13 @@ def main(argv=None):
                          history=HistoryPolicy.KEEP_LAST if latched else HistoryPolicy.KEEP_ALL,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
-        def callback(data, topic=topic):
-            # this message and the ones queued behind it, in one executor turn (take_queued)
-            bag.write(topic, data, node.get_clock().now().nanoseconds)
-            for queued in take_queued(subscriptions[topic], DRAIN_MAX):
-                bag.write(topic, queued, node.get_clock().now().nanoseconds)
+        def callback(data, info, topic=topic):
+            # this message and the ones queued behind it, in one executor turn (take_queued);
+            # each logged at its receive time and published at its source time (the message
+            # info, as rosbag2 does), not when this process drained the queue
+            bag.write(topic, data, *_times_ns(info))
+            for queued, queued_info in take_queued(subscriptions[topic], DRAIN_MAX, with_info=True):
+                bag.write(topic, queued, *_times_ns(queued_info))
 
         subscriptions[topic] = node.create_subscription(msg_type, topic, callback, qos, raw=True)
     try:
