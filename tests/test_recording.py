@@ -393,3 +393,52 @@ def test_timestamps_come_from_the_message_info_not_from_when_the_queue_was_drain
     lag = (log - published) / 1e9
     assert np.all(lag >= 0) and np.all(lag[:45] < 0.05) and np.all(lag[105:] < 0.05)
     assert lag[60] > 0.5                                    # received after the stop: logged then
+
+
+@pytest.mark.parametrize("stop_with", [signal.SIGINT, signal.SIGKILL])
+def test_max_bag_size_splits_the_bag_like_rosbag2(node, tmp_path, stop_with):
+    """`evtol-recorder FOLDER NAME --max-bag-size-mb 0.02`: 2000 states go into NAME_0.mcap,
+    NAME_1.mcap, … (each finished and complete when the next starts), all listed in
+    metadata.yaml; rosbags (an independent reader) reads the folder's files as one bag, every
+    message in order. Killed (SIGKILL), the complete files stay and `recover` rebuilds the last
+    one and a metadata.yaml listing them all, an in-order prefix of what was sent."""
+    import yaml
+    folder = tmp_path / "rec"
+    proc = subprocess.Popen([str(BIN / "evtol-recorder"), str(folder), "split", "--max-bag-size-mb", "0.02"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    _publish_states(node, 2000, 400.0)
+    time.sleep(0.7)                      # one flush period: all of it is in the files
+    proc.send_signal(stop_with)
+    out, _ = proc.communicate(timeout=30)
+    if stop_with == signal.SIGKILL:
+        assert list(folder.glob("split_*.mcap.part")) and not (folder / "metadata.yaml").exists()
+        recover(folder)
+    else:
+        assert proc.returncode == 0, out
+    files = sorted(folder.glob("split_*.mcap"), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+    print([f"{p.name} {p.stat().st_size} B" for p in files])
+    assert len(files) >= 3 and [p.name for p in files] == [f"split_{k}.mcap" for k in range(len(files))]
+    meta = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["relative_file_paths"] == [p.name for p in files]
+    assert sum(f["message_count"] for f in meta["files"]) == meta["message_count"]
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    seen = []
+    with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, _, raw in reader.messages():
+            if conn.topic == "/sim/state":
+                seen.append(reader.deserialize(raw, conn.msgtype).time_s)
+    expected = 2000 if stop_with == signal.SIGINT else len(seen)
+    assert seen == [float(i) for i in range(expected)] and len(seen) > 1500
+    assert meta["message_count"] == len(seen)
+    assert {t.topic: t.count for t in recording_info(folder).topics}["/sim/state"] == len(seen)
+    assert [m[3].time_s for m in iter_messages(folder, topics=["/sim/state"])] == seen
+
+
+@pytest.mark.parametrize("value", ["-1", "0", "abc", "nan"])
+def test_a_bad_max_bag_size_is_refused_naming_the_field_and_range(tmp_path, value):
+    proc = subprocess.run([str(BIN / "evtol-recorder"), str(tmp_path / "r"), "--max-bag-size-mb", value],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "field 'max_bag_size_mb'" in proc.stderr and "[0.01, 1e6] MB" in proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout

@@ -19,26 +19,39 @@ class RecordingError(ValueError):
     """A path is not a readable recording; the message says why and what to do."""
 
 
-def find_mcap(path) -> Path:
-    """The MCAP file of a recording folder, or the file itself."""
+def find_mcaps(path) -> list[Path]:
+    """The MCAP files of a recording folder in their order (``NAME_0.mcap``, ``NAME_1.mcap``,
+    … of a split bag), or ``[path]`` for a file."""
     path = Path(path)
     if not path.exists():
         raise RecordingError(f"{path}: no such file or folder")
     if path.is_dir():
-        files = sorted(path.glob("*.mcap"))
+        files = sorted(path.glob("*.mcap"), key=_file_index)
+        parts = sorted(path.glob("*.mcap.part"))
+        if parts:
+            raise RecordingError(f"{path}: the recording was interrupted ({parts[0].name}); "
+                                 f"run 'evtol-planner recover {path}' first")
         if not files:
-            parts = sorted(path.glob("*.mcap.part"))
-            if parts:
-                raise RecordingError(f"{path}: the recording was interrupted ({parts[0].name}); "
-                                     f"run 'evtol-planner recover {path}' first")
             raise RecordingError(f"{path}: no .mcap file in this folder")
-        return files[0]
+        return files
     with open(path, "rb") as fh:
         if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
             raise RecordingError(f"{path}: not an MCAP file (bad magic bytes)")
     if path.name.endswith(".part"):
         raise RecordingError(f"{path}: an interrupted recording; run 'evtol-planner recover {path.parent}' first")
-    return path
+    return [path]
+
+
+def find_mcap(path) -> Path:
+    """The (first) MCAP file of a recording folder, or the file itself."""
+    return find_mcaps(path)[0]
+
+
+def _file_index(path: Path) -> tuple:
+    """(name, k) of ``NAME_k.mcap`` (``NAME_k.mcap.part``), so that _10 sorts after _9."""
+    stem = path.name.split(".mcap")[0]
+    name, _, k = stem.rpartition("_")
+    return (name, int(k)) if k.isdigit() else (stem, 0)
 
 
 @dataclass
@@ -79,10 +92,9 @@ class RecordingInfo:
         return sum(t.count for t in self.topics)
 
 
-def recording_info(path) -> RecordingInfo:
+def _summary(mcap_path):
     from mcap.reader import make_reader
 
-    mcap_path = find_mcap(path)
     try:
         with open(mcap_path, "rb") as fh:
             summary = make_reader(fh).get_summary()
@@ -90,43 +102,61 @@ def recording_info(path) -> RecordingInfo:
         raise RecordingError(f"{mcap_path}: unreadable MCAP ({type(exc).__name__}: {exc})") from exc
     if summary is None or summary.statistics is None:
         raise RecordingError(f"{mcap_path}: the MCAP has no summary (truncated?); try 'evtol-planner recover'")
-    stats = summary.statistics
-    topics = [TopicInfo(ch.topic, summary.schemas[ch.schema_id].name, stats.channel_message_counts.get(cid, 0),
-                        *_channel_description(ch))
-              for cid, ch in sorted(summary.channels.items())]
-    return RecordingInfo(mcap_path, topics, stats.message_start_time, stats.message_end_time)
+    return summary
+
+
+def recording_info(path) -> RecordingInfo:
+    """Topics, counts and the time span over every file of the recording."""
+    files = find_mcaps(path)
+    topics, start, end = {}, None, None
+    for mcap_path in files:
+        summary = _summary(mcap_path)
+        stats = summary.statistics
+        for cid, ch in sorted(summary.channels.items()):
+            count = stats.channel_message_counts.get(cid, 0)
+            if ch.topic in topics:
+                topics[ch.topic].count += count
+            else:
+                topics[ch.topic] = TopicInfo(ch.topic, summary.schemas[ch.schema_id].name, count,
+                                             *_channel_description(ch))
+        if stats.message_count:
+            start = stats.message_start_time if start is None else min(start, stats.message_start_time)
+            end = stats.message_end_time if end is None else max(end, stats.message_end_time)
+    return RecordingInfo(files[0], list(topics.values()), start or 0, end or 0)
 
 
 def iter_messages(path, topics=None, decode=True):
-    """(topic, type name, log time ns, message) in log-time order; ``message`` is decoded
-    (mcap_ros2 dynamic types) or the raw CDR bytes."""
+    """(topic, type name, log time ns, message) in log-time order, file after file; ``message``
+    is decoded (mcap_ros2 dynamic types) or the raw CDR bytes."""
     from mcap.reader import make_reader
 
-    mcap_path = find_mcap(path)
-    try:
-        with open(mcap_path, "rb") as fh:
-            if decode:
-                from mcap_ros2.decoder import DecoderFactory
+    for mcap_path in find_mcaps(path):
+        try:
+            with open(mcap_path, "rb") as fh:
+                if decode:
+                    from mcap_ros2.decoder import DecoderFactory
 
-                reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-                for schema, channel, message, decoded in reader.iter_decoded_messages(topics=topics, log_time_order=True):
-                    yield channel.topic, schema.name, message.log_time, decoded
-            else:
-                reader = make_reader(fh)
-                for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
-                    yield channel.topic, schema.name, message.log_time, message.data
-    except RecordingError:
-        raise
-    except Exception as exc:
-        raise RecordingError(f"{mcap_path}: unreadable MCAP ({type(exc).__name__}: {exc})") from exc
+                    reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+                    for schema, channel, message, decoded in reader.iter_decoded_messages(topics=topics,
+                                                                                          log_time_order=True):
+                        yield channel.topic, schema.name, message.log_time, decoded
+                else:
+                    reader = make_reader(fh)
+                    for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
+                        yield channel.topic, schema.name, message.log_time, message.data
+        except RecordingError:
+            raise
+        except Exception as exc:
+            raise RecordingError(f"{mcap_path}: unreadable MCAP ({type(exc).__name__}: {exc})") from exc
 
 
 def recover(folder) -> RecordingInfo:
-    """Rebuilds ``<name>_0.mcap`` + metadata.yaml from an interrupted ``<name>_0.mcap.part``."""
+    """Rebuilds ``<name>_k.mcap`` + metadata.yaml (listing every file) from an interrupted
+    ``<name>_k.mcap.part``."""
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
 
-    from .recorder import McapBagWriter
+    from .bag_writer import McapBagWriter
 
     folder = Path(folder)
     if folder.is_file():
@@ -135,7 +165,17 @@ def recover(folder) -> RecordingInfo:
     if not parts:
         raise RecordingError(f"{folder}: nothing to recover (no .mcap.part file)")
     part = parts[0]
-    name = part.name[:-len("_0.mcap.part")]
+    name, index = _file_index(part)
+    # the complete files before it (a split bag) stay as they are; metadata.yaml lists them all
+    previous, counts = [], {}
+    for done in sorted((p for p in folder.glob(f"{name}_*.mcap") if _file_index(p)[1] < index), key=_file_index):
+        summary = _summary(done)
+        stats = summary.statistics
+        previous.append({"path": done.name, "starting_time": {"nanoseconds_since_epoch": stats.message_start_time},
+                         "duration": {"nanoseconds": stats.message_end_time - stats.message_start_time},
+                         "message_count": stats.message_count})
+        for cid, ch in summary.channels.items():
+            counts[ch.topic] = counts.get(ch.topic, 0) + stats.channel_message_counts.get(cid, 0)
     schemas, channels, messages = {}, {}, []
     try:
         with open(part, "rb") as fh:
@@ -151,7 +191,8 @@ def recover(folder) -> RecordingInfo:
     original = part.with_name(part.name.replace(".mcap.part", ".mcap.interrupted"))
     part.rename(original)
     by_topic = {ch.topic: ch for ch in channels.values()}
-    bag = McapBagWriter(folder, name, describe=lambda topic: _channel_description(by_topic[topic]))
+    bag = McapBagWriter(folder, name, describe=lambda topic: _channel_description(by_topic[topic]), first_index=index,
+                        previous_files=previous, previous_counts=counts)
     try:
         for cid, ch in channels.items():
             schema = schemas[ch.schema_id]

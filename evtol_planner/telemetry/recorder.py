@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from .. import names
-from ..io import atomic_write_text
+from .bag_writer import McapBagWriter
 
 # relative names (names.py): recorded as resolved in the recorder's namespace
 TOPICS = [
@@ -137,138 +137,6 @@ def offered_qos_profiles(endpoints) -> list:
             for q in (e.qos_profile for e in endpoints)]
 
 
-def _no_description(topic):
-    return [], ""
-
-
-class McapBagWriter:
-    """Thread-safe writer of one rosbag2-style MCAP bag (no ROS imports). ``describe(topic)`` →
-    (offered QoS profiles, type hash) of a topic, asked when its first message arrives (its
-    publishers are known then); they go into the channel's metadata and metadata.yaml."""
-
-    def __init__(self, folder, name=None, describe=_no_description):
-        from mcap.writer import CompressionType, Writer
-
-        self.folder = Path(folder)
-        self.name = name or self.folder.name
-        self.final_path = self.folder / f"{self.name}_0.mcap"
-        self.part_path = self.final_path.with_suffix(".mcap.part")
-        self._fh = open(self.part_path, "wb")
-        os.chmod(self.part_path, 0o644)     # a recording is for everyone to read, whatever the umask
-        self._writer = Writer(self._fh, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
-        self._writer.start(profile="ros2", library="evtol-transition recorder")
-        self._lock = threading.Lock()
-        self.channels, self.counts, self.types, self.schemas = {}, {}, {}, {}
-        self.qos, self.hashes = {}, {}
-        self._describe = describe
-        self.first_ns = self.last_ns = None
-        self._sequence = 0
-        self.closed = False
-        self.failed = None            # why writing stopped (a full disk, a file-size limit), or None
-        self.flushed = 0              # messages in the file up to the last flush: what recover keeps
-        self.dropped = 0              # messages received after writing failed
-
-    def add_topic(self, topic, type_name, schema_text=None):
-        """Registers the topic's schema; its channel follows with its first message."""
-        self.schemas[topic] = self._writer.register_schema(name=type_name, encoding="ros2msg",
-                                                           data=(schema_text or ros2msg_schema(type_name)).encode())
-        self.counts[topic], self.types[topic] = 0, type_name
-        self.qos[topic], self.hashes[topic] = [], ""
-
-    def _channel(self, topic):
-        if topic not in self.channels:
-            import yaml
-
-            self.qos[topic], self.hashes[topic] = self._describe(topic)
-            self.channels[topic] = self._writer.register_channel(
-                topic=topic, message_encoding="cdr", schema_id=self.schemas[topic],
-                metadata={"offered_qos_profiles": yaml.safe_dump(self.qos[topic], sort_keys=False) if self.qos[topic]
-                          else "", "topic_type_hash": self.hashes[topic]})
-        return self.channels[topic]
-
-    def _stopped_writing(self, exc: OSError):
-        """The file cannot grow (ENOSPC, EFBIG, EIO): stop writing, say once what is kept. The
-        .part file stays as it is, recoverable up to the last flush."""
-        self.failed = exc.strerror or str(exc)
-        print(f"[recorder] error: writing {self.folder} failed ({self.failed}); at least the {self.flushed} messages "
-              f"up to the last flush are kept: `evtol-planner recover {self.folder}` restores them; recording goes "
-              "on without writing", file=sys.stderr, flush=True)
-
-    def write(self, topic, data: bytes, log_time_ns: int, publish_time_ns: int = None):
-        with self._lock:
-            if self.closed:
-                return
-            if self.failed:
-                self.dropped += 1
-                return
-            self._sequence += 1
-            try:
-                self._writer.add_message(channel_id=self._channel(topic), log_time=log_time_ns, data=bytes(data),
-                                         publish_time=publish_time_ns or log_time_ns, sequence=self._sequence)
-            except OSError as exc:
-                self._stopped_writing(exc)
-                return
-            self.counts[topic] += 1
-            self.first_ns = log_time_ns if self.first_ns is None else min(self.first_ns, log_time_ns)
-            self.last_ns = log_time_ns if self.last_ns is None else max(self.last_ns, log_time_ns)
-
-    def flush(self):
-        """Ends the chunk in progress and hands it to the OS: after a SIGKILL everything up to
-        the last flush is recoverable (bag.recover)."""
-        with self._lock:
-            if self.closed or self.failed:
-                return
-            try:
-                self._writer.flush()
-                self._fh.flush()
-            except OSError as exc:
-                self._stopped_writing(exc)
-                return
-            self.flushed = sum(self.counts.values())
-
-    def close(self):
-        """Finishes the file (summary, index), renames it and writes metadata.yaml; after a write
-        failure it only closes the .part file, which stays recoverable."""
-        with self._lock:
-            if self.closed:
-                return
-            self.closed = True
-            if self.failed:
-                try:
-                    self._fh.close()
-                except OSError:
-                    pass            # the unwritten tail is what the failure already lost
-                return
-            import yaml
-
-            information = self.bag_information()
-            # rosbag2's own copy of its metadata inside the MCAP (the storage plugin's "rosbag2" record)
-            self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(information, sort_keys=False)})
-            self._writer.finish()
-            self._fh.flush()
-            os.fsync(self._fh.fileno())
-            self._fh.close()
-            os.replace(self.part_path, self.final_path)
-            atomic_write_text(self.folder / "metadata.yaml",
-                              yaml.safe_dump({"rosbag2_bagfile_information": information}, sort_keys=False))
-
-    def bag_information(self) -> dict:
-        """rosbag2's BagMetadata (version 9, Jazzy), as in its metadata.yaml."""
-        start = self.first_ns or 0
-        duration = {"nanoseconds": (self.last_ns or start) - start}
-        count = sum(self.counts.values())
-        return {"version": 9, "storage_identifier": "mcap", "duration": duration,
-                "starting_time": {"nanoseconds_since_epoch": start}, "message_count": count,
-                "topics_with_message_count": [
-                    {"topic_metadata": {"name": t, "type": self.types[t], "serialization_format": "cdr",
-                                        "offered_qos_profiles": self.qos[t], "type_description_hash": self.hashes[t]},
-                     "message_count": c} for t, c in self.counts.items()],
-                "compression_format": "", "compression_mode": "", "relative_file_paths": [self.final_path.name],
-                "files": [{"path": self.final_path.name, "starting_time": {"nanoseconds_since_epoch": start},
-                           "duration": duration, "message_count": count}],
-                "custom_data": None, "ros_distro": "jazzy"}
-
-
 def _times_ns(info) -> tuple[int, int]:
     """(log time, publish time) of a message from its DDS message info: received and source
     timestamps in ns (rmw's, the system clock); the current time where one is missing."""
@@ -300,10 +168,24 @@ def main(argv=None):
     from rclpy.utilities import remove_ros_args
 
     full = sys.argv if argv is None else ["evtol-recorder", *argv]
-    argv = remove_ros_args(full)[1:]                  # evtol-recorder [FOLDER [NAME]] [--ros-args …]
+    argv = remove_ros_args(full)[1:]   # evtol-recorder [FOLDER [NAME]] [--max-bag-size-mb MB] [--ros-args …]
+    usage = "usage: evtol-recorder [FOLDER [NAME]] [--max-bag-size-mb MB] [--ros-args ...]"
+    max_bytes = None
+    if "--max-bag-size-mb" in argv:
+        at = argv.index("--max-bag-size-mb")
+        value = argv[at + 1] if at + 1 < len(argv) else ""
+        try:
+            megabytes = float(value)
+        except ValueError:
+            megabytes = float("nan")
+        if not 0.01 <= megabytes <= 1e6:
+            print(f"evtol-recorder: error: field 'max_bag_size_mb' = {value!r} is outside the allowed range "
+                  "[0.01, 1e6] MB", file=sys.stderr)
+            return 2
+        max_bytes = int(megabytes * 1e6)
+        argv = argv[:at] + argv[at + 2:]
     if len(argv) > 2 or any(a.startswith("-") for a in argv):
-        print(f"evtol-recorder: error: usage: evtol-recorder [FOLDER [NAME]] [--ros-args ...], got {argv}",
-              file=sys.stderr)
+        print(f"evtol-recorder: error: {usage}, got {argv}", file=sys.stderr)
         return 2
     folder = Path(argv[0]) if argv else new_recording_dir("recordings", "recording")
     folder.mkdir(parents=True, exist_ok=True)
@@ -317,7 +199,7 @@ def main(argv=None):
         endpoints = node_ref["node"].get_publishers_info_by_topic(topic)
         return offered_qos_profiles(endpoints), (str(endpoints[0].topic_type_hash) if endpoints else "")
 
-    bag = McapBagWriter(folder, argv[1] if len(argv) > 1 else None, describe=describe)
+    bag = McapBagWriter(folder, argv[1] if len(argv) > 1 else None, describe=describe, max_bytes=max_bytes)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -328,7 +210,7 @@ def main(argv=None):
     for name, type_name in TOPICS:
         msg_type = message_class(type_name)
         topic = node.resolve_topic_name(name)          # /NS/sim/state under a namespace
-        bag.add_topic(topic, type_name)
+        bag.add_topic(topic, type_name, ros2msg_schema(type_name))
         latched = name in LATCHED_TOPICS
         # KEEP_ALL: a burst faster than this process drains it is queued, not overwritten
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
@@ -365,7 +247,8 @@ def main(argv=None):
             print(f"[recorder] stopped writing ({bag.failed}): at least {bag.flushed} messages recoverable in {bag.part_path} "
                   f"(`evtol-planner recover {bag.folder}`), {bag.dropped} received after that not written", flush=True)
         else:
-            print(f"[recorder] {sum(bag.counts.values())} messages → {bag.final_path}", flush=True)
+            files = ", ".join(f["path"] for f in bag.files)
+            print(f"[recorder] {sum(bag.counts.values())} messages → {bag.folder}: {files}", flush=True)
     return 1 if bag.failed else 0
 
 
