@@ -14,7 +14,9 @@ its default telemetry rate (100 Hz) and at 50 Hz (an on-arrival setpoint is flow
 its state published at once, the sim then running up to one step ahead of the clock);
 this process publishes setpoints to be applied on arrival (plan_time_s < 0), each with a
 distinct front lift-rotor speed, and takes the latency of each as the time from its publish
-call to the arrival of the first /sim/rotors message that flew it. The node's CPU time over
+call to the arrival of the first /sim/state that flew it (the /sim/state published with the
+/sim/rotors message that carries that speed: the same stamp). The same probe against a bare
+rclpy echo node (``--echo-floor``) measures what the two processes and DDS cost alone. The node's CPU time over
 the window (from /proc) gives its share of a core.
 """
 import argparse
@@ -100,11 +102,27 @@ def throughput():
     return lines
 
 
-def latency(seconds, physics_rate_hz=RATE_HZ, publish_rate_hz=0.0):
+# the floor: a bare rclpy node that answers each setpoint with a RotorTelemetry at once
+ECHO = """
+import rclpy
+from evtol_msgs.msg import RotorSpeedSetpoint, RotorTelemetry
+rclpy.init()
+node = rclpy.create_node("echo")
+pub = node.create_publisher(RotorTelemetry, "/sim/rotors", 100)
+node.create_subscription(RotorSpeedSetpoint, "/planner/rotor_setpoints",
+                         lambda m: pub.publish(RotorTelemetry(lift_front_speed_rad_s=m.lift_front_rad_s)), 10)
+try:
+    rclpy.spin(node)
+except (Exception, KeyboardInterrupt):
+    pass
+"""
+
+
+def latency(seconds, physics_rate_hz=RATE_HZ, publish_rate_hz=0.0, echo=False):
     import rclpy
     from rclpy.node import Node
 
-    from evtol_msgs.msg import RotorSpeedSetpoint, RotorTelemetry
+    from evtol_msgs.msg import AircraftState, RotorSpeedSetpoint, RotorTelemetry
 
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -113,21 +131,31 @@ def latency(seconds, physics_rate_hz=RATE_HZ, publish_rate_hz=0.0):
     ac = load_aircraft(DEFAULT_CONFIG)
     omega, _, _ = hover_trim(ac)
     exe = Path(sys.executable).parent / "evtol-sim-node"
-    proc = subprocess.Popen([str(exe), "--ros-args", "-p", f"physics_rate_hz:={float(physics_rate_hz)}",
-                             "-p", f"publish_rate_hz:={float(publish_rate_hz)}", "-p", "setpoint_timeout_s:=60.0"],
-                            env=env, start_new_session=True)
+    command = ([sys.executable, "-c", ECHO] if echo else
+               [str(exe), "--ros-args", "-p", f"physics_rate_hz:={float(physics_rate_hz)}",
+                "-p", f"publish_rate_hz:={float(publish_rate_hz)}", "-p", "setpoint_timeout_s:=60.0"])
+    proc = subprocess.Popen(command, env=env, start_new_session=True)
     rclpy.init()
     node = Node("latency_probe")
-    sent, latencies = {}, []
+    sent, latencies, state_arrival = {}, [], {}
+    stamp = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)
+
+    def on_state(msg):
+        state_arrival[stamp(msg)] = time.perf_counter()
 
     def on_rotors(msg):
-        t = time.perf_counter()
+        # the rotors message names the setpoint it flew; the state published just before it
+        # with the same stamp is the state that flew it
         key = round(msg.lift_front_speed_rad_s, 9)
         if key in sent:
-            latencies.append((t - sent.pop(key), t))
+            t_sent = sent.pop(key)
+            t = time.perf_counter() if echo else state_arrival.get(stamp(msg))
+            if t is not None and t >= t_sent:
+                latencies.append((t - t_sent, t))
 
     pub = node.create_publisher(RotorSpeedSetpoint, "/planner/rotor_setpoints", 10)
     node.create_subscription(RotorTelemetry, "/sim/rotors", on_rotors, 100)
+    node.create_subscription(AircraftState, "/sim/state", on_state, 100)
     try:
         deadline = time.monotonic() + 60
         while pub.get_subscription_count() == 0 or node.count_publishers("/sim/rotors") == 0:
@@ -165,8 +193,12 @@ def latency(seconds, physics_rate_hz=RATE_HZ, publish_rate_hz=0.0):
     if os.environ.get("EVTOL_BENCH_DEBUG"):
         t_first = latencies[0][1]
         print([(round(v * 1e3, 1), round(t - t_first, 2)) for v, t in latencies if v > 0.006])
+    if echo:
+        return [f"floor (a bare rclpy echo node, the same probe): setpoint → reply latency over {len(lat)} setpoints: "
+                f"p50 {np.percentile(lat, 50):.2f} ms, p90 {np.percentile(lat, 90):.2f} ms, "
+                f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms"]
     publishing = "every step" if not publish_rate_hz else f"at {publish_rate_hz:.0f} Hz"
-    return [f"physics {physics_rate_hz:.0f} Hz, publishing {publishing}: setpoint → /sim/rotors latency over "
+    return [f"physics {physics_rate_hz:.0f} Hz, publishing {publishing}: setpoint → /sim/state latency over "
             f"{len(lat)} setpoints ({len(sent)} never seen): p50 {np.percentile(lat, 50):.2f} ms, "
             f"p90 {np.percentile(lat, 90):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms "
             f"(target p99 ≤ 5 ms)",
@@ -191,6 +223,8 @@ def main():
     for line in lines:
         print(line, flush=True)
     if not args.skip_latency:
+        for line in latency(args.latency_seconds, echo=True):
+            print(line, flush=True)
         # every step (the baseline), the node's default telemetry rate (100 Hz) and 50 Hz
         for publish in (float(v) for v in args.publish_rates_hz.split(",")):
             for line in latency(args.latency_seconds, RATE_HZ, publish):

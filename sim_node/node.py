@@ -123,7 +123,10 @@ class SimNode(Node):
         # far more than a tick's physics (benchmarks/sim.py), and the executor then wakes only
         # for setpoints and services; every callback that touches the simulation takes the lock
         self.lock = threading.RLock()
-        self.tick_period_s = min(0.01, 1.0 / self.rate_hz)
+        # a tick per telemetry message (its wall period, within 5–20 ms): the steps between two
+        # ticks are flown in one batch at their own sim times (timed setpoints are applied per
+        # step), and a tick's Python costs more than the steps it flies
+        self.tick_period_s = min(max(self.publish_period_s / self.rtf, 0.005), 0.02)
         self.stopping = threading.Event()
         # the executor's thread takes the GIL from the step loop within 0.5 ms, not Python's
         # default 5 ms: a setpoint's latency to its state is then its processing
