@@ -29,6 +29,17 @@ def ros_domain(request):
     yield domain
 
 
+def spin_for(node, seconds, cond=lambda: False):
+    """Spins ``node`` until ``cond()`` holds or ``seconds`` pass; → ``cond()``."""
+    import time
+
+    import rclpy
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and not cond():
+        rclpy.spin_once(node, timeout_sec=0.01)
+    return cond()
+
+
 def stop(proc, sig=signal.SIGTERM, timeout=20):
     """Stops a child process: ``sig``, then SIGKILL if it has not exited within ``timeout``."""
     if proc.poll() is None:

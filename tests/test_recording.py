@@ -1,7 +1,6 @@
 """Recorder: nothing lost at 200 Hz, clean stop and SIGKILL recovery; independent read-back
 (rosbags), Rerun conversion verified by `rerun rrd verify`; replay reproduces the sequence and
 its timing; bad paths give clear errors."""
-import os
 import re
 import signal
 import subprocess

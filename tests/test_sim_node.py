@@ -11,17 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import stop
+from conftest import spin_for as _spin_for, stop
 
 BIN = Path(sys.executable).parent
-
-
-def _spin_for(node, seconds, cond=lambda: False):
-    import rclpy
-    end = time.monotonic() + seconds
-    while time.monotonic() < end and not cond():
-        rclpy.spin_once(node, timeout_sec=0.01)
-    return cond()
 
 
 @pytest.fixture()

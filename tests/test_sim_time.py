@@ -1,7 +1,6 @@
 """The sim owns simulation time (issue 17): its /clock, a live sim that holds hover before any
 stream, and a planner and a sim started by hand that fly a plan at any real_time_factor of the
 sim, with and without use_sim_time. Real processes on loopback DDS, a plain rclpy peer here."""
-import math
 import signal
 import subprocess
 import sys
@@ -11,17 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import stop
+from conftest import spin_for as _spin_for, stop
 
 BIN = Path(sys.executable).parent
-
-
-def _spin_for(node, seconds, cond=lambda: False):
-    import rclpy
-    end = time.monotonic() + seconds
-    while time.monotonic() < end and not cond():
-        rclpy.spin_once(node, timeout_sec=0.01)
-    return cond()
 
 
 class Peer:
