@@ -102,17 +102,23 @@ def throughput():
     return lines
 
 
-# the floor: a bare rclpy node that answers each setpoint with a RotorTelemetry at once
+# the floor: a bare rclpy node that answers each setpoint with a RotorTelemetry at once, taking
+# it as the sim node does (its own wait set, no executor turn)
 ECHO = """
 import rclpy
 from evtol_msgs.msg import RotorSpeedSetpoint, RotorTelemetry
+from evtol_planner.ros_main import OutsideExecutor, SubscriptionWaiter, take_queued
 rclpy.init()
 node = rclpy.create_node("echo")
 pub = node.create_publisher(RotorTelemetry, "/sim/rotors", 100)
-node.create_subscription(RotorSpeedSetpoint, "/planner/rotor_setpoints",
-                         lambda m: pub.publish(RotorTelemetry(lift_front_speed_rad_s=m.lift_front_rad_s)), 10)
+sub = node.create_subscription(RotorSpeedSetpoint, "/planner/rotor_setpoints", lambda m: None, 10,
+                               callback_group=OutsideExecutor())
+waiter = SubscriptionWaiter([sub], node.context)
 try:
-    rclpy.spin(node)
+    while rclpy.ok():
+        if waiter.wait(0.1):
+            for m in take_queued(sub, 100):
+                pub.publish(RotorTelemetry(lift_front_speed_rad_s=m.lift_front_rad_s))
 except (Exception, KeyboardInterrupt):
     pass
 """
@@ -154,8 +160,20 @@ def latency(seconds, physics_rate_hz=RATE_HZ, publish_rate_hz=0.0, echo=False):
                 latencies.append((t - t_sent, t))
 
     pub = node.create_publisher(RotorSpeedSetpoint, "/planner/rotor_setpoints", 10)
-    node.create_subscription(RotorTelemetry, "/sim/rotors", on_rotors, 100)
-    node.create_subscription(AircraftState, "/sim/state", on_state, 100)
+    # the probe takes its messages from a wait set of its own (no executor turn per message):
+    # the instrument adds as little as it can to what it measures
+    from evtol_planner.ros_main import OutsideExecutor, SubscriptionWaiter, take_queued
+    group = OutsideExecutor()
+    handlers = {node.create_subscription(AircraftState, "/sim/state", lambda m: None, 100, callback_group=group):
+                on_state,        # first: a state and its rotors message that arrive together are matched
+                node.create_subscription(RotorTelemetry, "/sim/rotors", lambda m: None, 100, callback_group=group):
+                on_rotors}
+    waiter = SubscriptionWaiter(list(handlers), node.context)
+
+    def take(timeout_s):
+        for sub in waiter.wait(timeout_s):
+            for msg in take_queued(sub, 1000):
+                handlers[sub](msg)
     try:
         deadline = time.monotonic() + 60
         while pub.get_subscription_count() == 0 or node.count_publishers("/sim/rotors") == 0:
@@ -166,7 +184,7 @@ def latency(seconds, physics_rate_hz=RATE_HZ, publish_rate_hz=0.0, echo=False):
         pub.publish(RotorSpeedSetpoint(lift_front_rad_s=omega, lift_rear_rad_s=omega, cruise_rad_s=60.0, plan_time_s=-1.0))
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.01)
+            take(0.01)
         cpu0, wall0 = _cpu_seconds(proc.pid), time.monotonic()
         i, next_send = 0, time.monotonic()
         while time.monotonic() < wall0 + seconds:
@@ -182,7 +200,7 @@ def latency(seconds, physics_rate_hz=RATE_HZ, publish_rate_hz=0.0, echo=False):
                 pub.publish(msg)
                 # random phase against the sim's step clock
                 next_send = now + 0.05 + random.uniform(0.0, 0.005)
-            rclpy.spin_once(node, timeout_sec=0.0005)
+            take(max(0.0, min(0.005, next_send - time.monotonic())))
         cpu = (_cpu_seconds(proc.pid) - cpu0) / (time.monotonic() - wall0)
     finally:
         node.destroy_node()

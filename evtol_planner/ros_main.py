@@ -6,6 +6,7 @@ import os
 
 import rclpy
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
 from .config import ConfigError
@@ -61,3 +62,44 @@ def take_queued(subscription, limit: int, with_info: bool = False):
                 break
             taken.append(message if with_info else message[0])
     return taken
+
+
+class SubscriptionWaiter:
+    """Blocks a thread of its own until messages arrive on ``subscriptions`` (an rcl wait set
+    over them alone, the GIL released while it waits): a node's hot input, taken without an
+    executor turn. Give the subscriptions an ``OutsideExecutor`` callback group, so that the
+    executor leaves them to this thread."""
+
+    def __init__(self, subscriptions, context):
+        self.subscriptions, self.context = list(subscriptions), context
+
+    def wait(self, timeout_s: float) -> list:
+        """The subscriptions with messages ready, after at most ``timeout_s``."""
+        from contextlib import ExitStack
+
+        with ExitStack() as stack:
+            stack.enter_context(self.context.handle)
+            for sub in self.subscriptions:
+                stack.enter_context(sub.handle)
+            wait_set = _rclpy.WaitSet(len(self.subscriptions), 0, 0, 0, 0, 0, self.context.handle)
+            wait_set.clear_entities()
+            for sub in self.subscriptions:
+                wait_set.add_subscription(sub.handle)
+            wait_set.wait(max(0, int(timeout_s * 1e9)))
+            ready = set(wait_set.get_ready_entities("subscription"))
+            return [sub for sub in self.subscriptions if sub.handle.pointer in ready]
+
+
+class OutsideExecutor(CallbackGroup):
+    """A callback group the executor never runs: its entities are served by a thread of their
+    own (SubscriptionWaiter)."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+

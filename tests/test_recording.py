@@ -361,8 +361,8 @@ def test_timestamps_come_from_the_message_info_not_from_when_the_queue_was_drain
     them after SIGCONT. Each message is published at its source time and logged at its
     receive time (the DDS message info, as rosbag2 does): read back with the mcap reader, the
     publish times keep the 20 ms spacing through the stop (drain times would show a 1 s gap and
-    then a burst), and the log times are the receive times, at most a few ms after publishing
-    outside the stop."""
+    then a burst), and the log times are the receive times, a few ms after publishing outside
+    the stop and after it inside."""
     from mcap.reader import make_reader
     folder = tmp_path / "rec"
     proc = _start_recorder(folder)
@@ -390,7 +390,9 @@ def test_timestamps_come_from_the_message_info_not_from_when_the_queue_was_drain
           f"log-time gap max {np.diff(log).max() / 1e6:.0f} ms")
     assert gaps.max() < 0.1 and np.median(gaps) == pytest.approx(0.02, abs=0.005)
     lag = (log - published) / 1e9
-    assert np.all(lag >= 0) and np.all(lag[:45] < 0.05) and np.all(lag[105:] < 0.05)
+    # outside the stop, received within milliseconds (the first few after matching may come by
+    # reliable retransmission, measured up to 0.15 s late in a CI run)
+    assert np.all(lag >= 0) and np.median(lag[:45]) < 0.01 and np.median(lag[105:]) < 0.01
     assert lag[60] > 0.5                                    # received after the stop: logged then
 
 
