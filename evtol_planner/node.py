@@ -252,7 +252,6 @@ class PlannerNode(Node):
     def start_execution(self, guidance):
         with self.stream_lock:
             self._stream_t, self._last_sent_s = 0.0, None
-            self._last_tick, self._tick_gap_s = None, 0.0
             self.execution = (guidance, time.monotonic())
         self.get_logger().info(f"executing plan ({guidance.end_s:.2f} s, {guidance.config.mode})")
         # plan time 0 goes out now: the sim anchors the plan's start on the stream's first
@@ -284,12 +283,11 @@ class PlannerNode(Node):
         """How far ahead of the sim the stream runs, in wall seconds. OPEN_LOOP_LEAD_S when its
         setpoints are the plan's alone (open loop without a pitch hold): they do not age, and
         this rides out a loaded machine's stalls (measured here: gaps of 0.1–1.3 s between
-        50 Hz ticks with a sim, the re-plan worker's start and a subscriber on the 2 cores). STREAM_LEAD_S when
-        they act on the flown state (the tracking law, the pitch hold), so that they are fresh;
-        at least 1.5× the longest recent gap between ticks."""
-        state_free = not guidance.closed_loop and guidance.pitch_hold is None
-        base = OPEN_LOOP_LEAD_S if state_free else STREAM_LEAD_S
-        return max(base, 1.5 * self._tick_gap_s)
+        50 Hz ticks with a sim, the re-plan worker's start and a subscriber on the 2 cores).
+        STREAM_LEAD_S when they act on the flown state (the tracking law, the pitch hold): a
+        longer lead is a longer delay in their loop (a lead that grew with the ticks' gaps
+        saturated the GUAM pitch hold's elevator in a loaded CI run)."""
+        return OPEN_LOOP_LEAD_S if not guidance.closed_loop and guidance.pitch_hold is None else STREAM_LEAD_S
 
     def _flown_state(self):
         """(plan time, state vector) of the latest sim/state on this stream, or None."""
@@ -344,10 +342,6 @@ class PlannerNode(Node):
         if self.execution is None:
             return
         guidance, _ = self.execution
-        now = time.monotonic()
-        if self._last_tick is not None:          # the longest recent gap between ticks, decaying
-            self._tick_gap_s = max(now - self._last_tick, 0.98 * self._tick_gap_s)
-        self._last_tick = now
         t = self.plan_time_s()
         duration = guidance.end_s
         flown = self._flown_state()

@@ -37,11 +37,11 @@ from sim_node.disturbances import Disturbance, DisturbanceError
 from evtol_planner import names
 from evtol_planner.diagnostics import ERROR, OK, WARN, TaskDiagnostics
 from sim_node.simulator import SetpointError, SetpointSchedule, Simulator, validate_elevator, validate_setpoint
+from sim_node.stream_monitor import StreamWindow
 
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 SETPOINT_DRAIN_MAX = 200    # setpoints taken per callback (~6 ms): a burst never starves the step timer
-STREAM_LEAD_WARN_S = 10.0   # a stream further ahead than its jitter buffer plus this (wall s) is reported
 TELEMETRY_WALL_MAX_HZ = 200.0   # telemetry per wall second at most (a fast sim thins it in sim time)
 HOLD_PUBLISH_MAX = 20       # held-hover messages per tick at most (after a stall the clock skips ahead)
 
@@ -117,7 +117,7 @@ class SimNode(Node):
         self.clock_s, self.clock_offset_s = 0.0, 0.0
         self.next_hold_publish_s = 0.0
         self.wall_anchor, self.clock_anchor_s = time.monotonic(), 0.0
-        self.window = _StreamWindow(self.clock_s)
+        self.window = StreamWindow(self.clock_s)
         self.diagnostics.set("setpoints", OK, "no stream: holding hover trim", publish=False)
         steady = Clock(clock_type=ClockType.STEADY_TIME)    # pacing never waits on /clock, not even its own
         self.create_timer(1.0, self.report, clock=steady)
@@ -371,7 +371,7 @@ class SimNode(Node):
              "overruns": self.overruns, "numeric_fallback_steps": self.sim.fallback_steps,
              "sim_time_s": f"{self.sim.sim.time_s:.3f}", "clock_s": f"{self.clock_s:.3f}",
              "setpoints_accepted": self.accepted, "setpoints_rejected": self.rejected}, publish=False)
-        window, self.window = self.window, _StreamWindow(self.clock_s)
+        window, self.window = self.window, StreamWindow(self.clock_s)
         counts = {"setpoints_accepted": self.accepted, "setpoints_rejected": self.rejected}
         if window.rejections:
             self.diagnostics.set("setpoints", ERROR, f"{len(window.rejections)} rejected in the last second; "
@@ -385,50 +385,6 @@ class SimNode(Node):
             self.diagnostics.set("setpoints", OK, "setpoints flowing", counts, publish=False)
         self.diagnostics.set(*window.stream_status(self.buffer_s * self.rtf, self.clock_s, self.rtf), publish=False)
         self.diagnostics.publish_all()
-
-
-class _StreamWindow:
-    """What the setpoints of one report period said about the stream against the sim's clock:
-    each one's lead on flight time when it arrived (plan time − the sim's plan time)."""
-
-    def __init__(self, clock_s):
-        self.wall0, self.clock0 = time.monotonic(), clock_s
-        self.first = self.last = None          # (wall, plan time) of the period's first and last setpoints
-        self.min_lead_s = self.max_lead_s = None
-        self.rejections = []
-
-    def rejected(self, reason):
-        self.rejections.append(reason)
-
-    def setpoint(self, wall, plan_time_s, lead_s):
-        self.first = self.first or (wall, plan_time_s)
-        self.last = (wall, plan_time_s)
-        self.min_lead_s = lead_s if self.min_lead_s is None else min(self.min_lead_s, lead_s)
-        self.max_lead_s = lead_s if self.max_lead_s is None else max(self.max_lead_s, lead_s)
-
-    def stream_status(self, buffer_s, clock_s, rtf):
-        """("stream", level, message, values): WARN when a setpoint arrived more than the jitter
-        buffer after it was due (the stream lags: it is flown late), or more than the buffer plus
-        STREAM_LEAD_WARN_S of wall time ahead (it leads: its setpoints pile up), naming both rates."""
-        if self.first is None:
-            return "stream", OK, "no timed setpoints in the last second", {}
-        wall = time.monotonic()
-        sim_rate = (clock_s - self.clock0) / max(wall - self.wall0, 1e-9)
-        span = self.last[0] - self.first[0]
-        stream_rate = (self.last[1] - self.first[1]) / span if span > 0.2 else float("nan")
-        values = {"stream_rate": f"{stream_rate:.3f}", "sim_rate": f"{sim_rate:.3f}", "jitter_buffer_s": f"{buffer_s:.3f}",
-                  "min_lead_s": f"{self.min_lead_s:.3f}", "max_lead_s": f"{self.max_lead_s:.3f}"}
-        stream = "n/a" if math.isnan(stream_rate) else f"{stream_rate:.2f}"
-        rates = (f"the stream runs at {stream} plan s per wall s, the sim at {sim_rate:.2f} sim s per wall s "
-                 f"(real_time_factor {rtf:g})")
-        if self.min_lead_s < -buffer_s:
-            return ("stream", WARN, f"setpoint stream lags the sim's clock by {-self.min_lead_s:.2f} s, more than its "
-                    f"{buffer_s:.2f} s jitter buffer: {rates}", values)
-        if self.max_lead_s > buffer_s + STREAM_LEAD_WARN_S * rtf:
-            return ("stream", WARN, f"setpoint stream leads the sim's clock by {self.max_lead_s:.2f} s, more than its "
-                    f"{buffer_s:.2f} s jitter buffer and {STREAM_LEAD_WARN_S * rtf:.1f} s ({STREAM_LEAD_WARN_S:.0f} s "
-                    f"of wall time): {rates}", values)
-        return "stream", OK, "stream on the sim's clock", values
 
 
 def _time_msg(seconds: float) -> Time:
