@@ -25,7 +25,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
-from evtol_planner.ros_main import OutsideExecutor, SubscriptionWaiter, run_node, take_queued
+from evtol_planner.ros_main import run_node, take_queued
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from std_srvs.srv import Trigger
 
@@ -95,13 +95,10 @@ class SimNode(Node):
         self.disturbance_pub = self.create_publisher(String, names.SIM_DISTURBANCE, LATCHED)
         self.create_service(SetDisturbance, names.SIM_SET_DISTURBANCE, self.on_set_disturbance)
         self.publish_disturbance()
-        # KEEP_ALL: a burst of setpoints is queued, never overwritten unseen. The step loop's
-        # thread takes them (run_steps), not the executor: a setpoint reaches the physics
-        # without an executor turn or a hand-over between threads
+        # KEEP_ALL: a burst of setpoints is queued, never overwritten unseen
         self.setpoint_sub = self.create_subscription(
-            RotorSpeedSetpoint, names.ROTOR_SETPOINTS, lambda msg: None,
-            QoSProfile(depth=100, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE),
-            callback_group=OutsideExecutor())
+            RotorSpeedSetpoint, names.ROTOR_SETPOINTS, self.on_setpoint,
+            QoSProfile(depth=100, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
         self.create_service(Trigger, names.SIM_RESET, self.on_reset)
         self.schedule = SetpointSchedule()
         self.last_setpoint_wall = None      # None: no stream since start or reset (the sim holds hover)
@@ -122,8 +119,8 @@ class SimNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)    # pacing never waits on /clock, not even its own
         self.create_timer(1.0, self.report, clock=steady)
         # the step loop is a thread of its own, not an executor timer: an executor turn costs
-        # far more than a tick's physics (benchmarks/sim.py); it takes the setpoints too, and
-        # the executor serves the services and the report, under the same lock
+        # far more than a tick's physics (benchmarks/sim.py); the executor takes the setpoints
+        # and serves the services and the report, under the same lock
         self.lock = threading.RLock()
         # a tick per telemetry message (its wall period, within 5–20 ms): the steps between two
         # ticks are flown in one batch at their own sim times (timed setpoints are applied per
@@ -137,25 +134,21 @@ class SimNode(Node):
         self.stepper.start()
 
     def run_steps(self):
-        """The step loop: waits for setpoints until the next tick (taking each batch as it
-        arrives), then ticks."""
-        waiter = SubscriptionWaiter([self.setpoint_sub], self.context)
         next_tick = time.monotonic()
         while not self.stopping.is_set():
             try:
-                if waiter.wait(next_tick - time.monotonic()):
-                    self.on_setpoints()
-                if time.monotonic() >= next_tick:
-                    with self.lock:
-                        self.tick()
-                    next_tick += self.tick_period_s
-                    if next_tick < time.monotonic():
-                        next_tick = time.monotonic()    # behind: tick() re-anchors; no burst of ticks
+                with self.lock:
+                    self.tick()
             except Exception as exc:     # shutdown under a publish ends the loop; anything else is reported
                 if self.stopping.is_set() or not self.context.ok():
                     return
                 self.get_logger().error(f"step loop: {type(exc).__name__}: {exc}")
-                self.stopping.wait(self.tick_period_s)
+            next_tick += self.tick_period_s
+            delay = next_tick - time.monotonic()
+            if delay > 0:
+                self.stopping.wait(delay)
+            else:
+                next_tick = time.monotonic()    # behind: tick() re-anchors; no burst of ticks
 
     def destroy_node(self):
         self.stopping.set()
@@ -200,11 +193,14 @@ class SimNode(Node):
 
     # -- callbacks ---------------------------------------------------------------------------
     @_locked
-    def on_setpoints(self):
-        """Takes every setpoint queued (up to ``SETPOINT_DRAIN_MAX``, ros_main.take_queued):
-        a burst costs one turn of the step loop, not one per message."""
+    def on_setpoint(self, msg: RotorSpeedSetpoint):
+        """Takes this setpoint and every one already queued behind it (up to
+        ``SETPOINT_DRAIN_MAX``, ros_main.take_queued): a burst costs one executor turn, not one
+        per message (measured: ~500 setpoints/s before, ~4400/s after)."""
+        self.take_setpoint(msg)
         for queued in take_queued(self.setpoint_sub, SETPOINT_DRAIN_MAX):
             self.take_setpoint(queued)
+
 
     def take_setpoint(self, msg: RotorSpeedSetpoint):
         try:
@@ -284,16 +280,13 @@ class SimNode(Node):
             self.next_hold_publish_s += self.publish_period_s
 
     def fly(self, target_s, now, publish_now=False):
-        """Flight time stepped up to ``target_s``, publishing every ``publish_every`` steps;
-        with ``publish_now`` (an on-arrival setpoint) all of it in one batch and one publish at
-        its end, so that its state goes out without a telemetry message before it."""
-        budget_end = now + 0.05      # never block the lock for long
+        """Flight time stepped up to ``target_s``, publishing every ``publish_every`` steps."""
+        budget_end = now + 0.05      # never block the executor for long
         h = self.sim.step_s
-        published = False
         while self.sim.sim.time_s + 1e-12 < target_s:
             # the steps due now, up to the next publish, flown in one batch (Simulator.step_many)
             due = max(1, int(math.ceil((target_s - self.sim.sim.time_s) / h - 1e-9)))
-            n = due if publish_now else min(due, self.publish_every - self.steps % self.publish_every)
+            n = min(due, self.publish_every - self.steps % self.publish_every)
             t0 = time.perf_counter()
             t_sim = self.sim.sim.time_s
             controls = []
@@ -304,18 +297,16 @@ class SimNode(Node):
             self.sim.step_many(controls[:, :3], controls[:, 3])
             cost = (time.perf_counter() - t0) / n
             self.step_cost_s = 0.95 * self.step_cost_s + 0.05 * cost if self.steps else cost
-            crossed = self.steps // self.publish_every != (self.steps + n) // self.publish_every
             self.steps += n
             self.clock_s = max(self.clock_s, self.sim.sim.time_s + self.clock_offset_s)
-            if crossed or publish_now:
+            if self.steps % self.publish_every == 0:
                 self.publish(self.sim.last_outputs)
-                published = True
             if time.monotonic() > budget_end:
                 self.overruns += 1
                 # fall behind gracefully: re-anchor the clock to the wall clock
                 self.clock_anchor_s, self.wall_anchor = self.clock_s, time.monotonic()
                 break
-        if publish_now and not published:
+        if publish_now and self.steps % self.publish_every:
             self.publish(self.sim.last_outputs)
         self.next_hold_publish_s = self.clock_s
 
