@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 import traceback
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -78,7 +79,7 @@ class PlannerNode(Node):
         self.latest_solution = None    # (request, Solution) of the latest plan, for planner/execute
         self.execution = None          # (Guidance, wall start) while a plan is streamed
         self.latest_state, self.latest_state_wall = None, 0.0     # the latest sim/state and when it arrived
-        self.clock_samples = []        # (wall, sim clock) of sim/state stamps, the last CLOCK_RATE_WINDOW_S
+        self.clock_samples = deque()   # (wall, sim clock) of sim/state stamps, the last CLOCK_RATE_WINDOW_S
         self._sim_rate = None
         self.create_subscription(AircraftState, names.SIM_STATE, self.on_state, 10, callback_group=self.group)
         self._action = ActionServer(self, PlanTransitionAction, names.PLAN_ACTION, execute_callback=self.on_execute,
@@ -130,7 +131,7 @@ class PlannerNode(Node):
         self.latest_state, self.latest_state_wall = msg, now
         self.clock_samples.append((now, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec))
         while self.clock_samples and self.clock_samples[0][0] < now - CLOCK_RATE_WINDOW_S:
-            self.clock_samples.pop(0)
+            self.clock_samples.popleft()
 
     def sim_rate(self):
         """Sim seconds per wall second: the rate of the sim's clock over the last

@@ -17,11 +17,11 @@ import threading
 import time
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.time import Time as RosTime
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
@@ -265,7 +265,7 @@ class SimNode(Node):
         else:       # the clock is flight time + offset (the jitter buffer's wait: the target)
             self.clock_s = max(self.clock_s, min(target, self.sim.sim.time_s + self.clock_offset_s))
         if self.clock_pub is not None:
-            self.clock_pub.publish(ClockMsg(clock=_time_msg(self.clock_s)))
+            self.clock_pub.publish(ClockMsg(clock=RosTime(nanoseconds=round(self.clock_s * 1e9)).to_msg()))
 
     def hold(self, target_s):
         """Hover trim held (no stream): the clock runs, the aircraft and its flight time stay;
@@ -312,7 +312,7 @@ class SimNode(Node):
 
     def publish(self, out):
         s, sim = self.sim.sim.state, self.sim.sim
-        stamp = _time_msg(self.clock_s)        # simulation time, as on /clock (whatever use_sim_time says)
+        stamp = RosTime(nanoseconds=round(self.clock_s * 1e9)).to_msg()        # simulation time, as on /clock (whatever use_sim_time says)
         msg = AircraftState()
         msg.header.stamp, msg.header.frame_id = stamp, names.ODOM_FRAME
         msg.time_s = sim.time_s
@@ -377,10 +377,6 @@ class SimNode(Node):
         self.diagnostics.set(*window.stream_status(self.buffer_s * self.rtf, self.clock_s, self.rtf), publish=False)
         self.diagnostics.publish_all()
 
-
-def _time_msg(seconds: float) -> Time:
-    sec = int(math.floor(seconds))
-    return Time(sec=sec, nanosec=min(int(round((seconds - sec) * 1e9)), 999_999_999))
 
 
 def main(args=None):
