@@ -23,6 +23,11 @@ def _print_plan_summary(plan, aircraft):
             ("peak lift power / rotor", f"{max(max(plan['power_w']['lift_front']), max(plan['power_w']['lift_rear'])) / 1e3:.1f} kW",
              f"≤ {aircraft.limits.lift_power_max_w / 1e3:.1f} kW"),
             ("peak cruise power", f"{max(plan['power_w']['cruise']) / 1e3:.1f} kW", f"{aircraft.limits.cruise_power_max_w / 1e3:.1f} kW (saturated)")]
+    if plan.get("electrical_energy_j"):
+        # the paper has shaft energy only; with a powertrain the plan minimizes the battery's
+        rows[2:2] = [("battery energy (minimized)", f"{plan['electrical_energy_j'] / 1e6:.3f} MJ", "–"),
+                     ("η on battery energy", f"{100 * plan['electrical_efficiency']:.2f} %", "–")]
+        rows[1] = ("total shaft energy E", *rows[1][1:])
     print(f"{'':28s} {'this plan':>16s} {'paper Table 4':>18s}")
     for name, ours, paper in rows:
         print(f"{name:28s} {ours:>16s} {paper:>18s}")

@@ -10,8 +10,9 @@ import yaml
 
 from .model.aircraft import Aircraft, Limits, Mission
 from .model.airfoil import AnalyticPolar, PolarTableError, TablePolar, load_polar_file
-from .model.bem import Rotor
+from .model.bem import Rotor, cosine_stations
 from .model.pitch import Balance, Tail
+from .model.powertrain import Powertrain
 from .model.wing import Wing
 
 CONFIG_DIR = Path(__file__).parent / "configs"
@@ -115,6 +116,9 @@ def rotor_from_dict(data, where: str, base_dir: Path) -> Rotor:
                               f"(got {len(r)}, {len(chord)}, {len(twist)})")
         if np.any(np.diff(r) <= 0):
             raise ConfigError(f"{where}: field 'r_m' must be strictly increasing")
+        if r[0] < hub * (1.0 - 1e-9):
+            raise ConfigError(f"{where}: field 'r_m' starts at {r[0]}, inside the hub: allowed range "
+                              f"[hub_radius_m = {hub}, radius_m = {radius}]")
         if "resample_stations" in sec.data:
             # Measured geometries come at coarse stations (UIUC: every 0.05 R); the trapezoid
             # with zero tip load then under-integrates the tip region, so loads need more
@@ -128,14 +132,16 @@ def rotor_from_dict(data, where: str, base_dir: Path) -> Rotor:
         twist_ends = sec.numbers("twist_deg", -90, 90)
         if len(chord_ends) != 2 or len(twist_ends) != 2:
             raise ConfigError(f"{where}: with 'num_stations', 'chord_m' and 'twist_deg' are [root, tip] pairs")
-        r = np.linspace(hub, radius, n)
-        chord = np.linspace(*chord_ends, n)
-        twist = np.linspace(*twist_ends, n)
+        spacing = sec.choice("spacing", ("uniform", "cosine"), "uniform")
+        r = cosine_stations(hub, radius, n) if spacing == "cosine" else np.linspace(hub, radius, n)
+        fraction = (r - hub) / (radius - hub)           # chord and twist linear from root to tip
+        chord = chord_ends[0] + (chord_ends[1] - chord_ends[0]) * fraction
+        twist = twist_ends[0] + (twist_ends[1] - twist_ends[0]) * fraction
     if len(r) < 3:
         raise ConfigError(f"{where}: at least 3 stations are needed, got {len(r)}")
     if np.any(chord <= 0):
         raise ConfigError(f"{where}: field 'chord_m' must be > 0 at every station")
-    integration = sec.choice("integration", ("trapezoid", "rectangle"), "trapezoid")
+    integration = sec.choice("integration", ("trapezoid", "cosine", "rectangle"), "trapezoid")
     if integration == "rectangle" and not np.allclose(np.diff(r), r[1] - r[0]):
         raise ConfigError(f"{where}: integration 'rectangle' needs uniformly spaced r_m")
     return Rotor(blades, radius, hub, r, chord, np.radians(twist), _airfoil(sec.section("airfoil"), base_dir),
@@ -190,6 +196,19 @@ def _balance(top: _Section):
                    tail)
 
 
+def _powertrain(top: _Section):
+    """The optional ``powertrain`` section (model/powertrain.py); None without it (the plan
+    minimizes shaft energy, the paper's objective)."""
+    if "powertrain" not in top.data:
+        return None
+    sec = top.section("powertrain")
+    battery = sec.section("battery")
+    return Powertrain(sec.number("motor_efficiency", 0, 1, lo_open=True),
+                      sec.number("inverter_efficiency", 0, 1, lo_open=True),
+                      battery.number("open_circuit_voltage_v", 0, 5000, lo_open=True),
+                      battery.number("internal_resistance_ohm", 0, 100, lo_open=True), source=sec.where)
+
+
 def aircraft_from_dict(data, where: str, base_dir: Path) -> Aircraft:
     top = _Section(data, where)
     wing = top.section("wing")
@@ -216,6 +235,7 @@ def aircraft_from_dict(data, where: str, base_dir: Path) -> Aircraft:
                         mission.number("altitude_band_m", 0, 1000, lo_open=True, default=0.3)),
         source=where,
         balance=_balance(top),
+        powertrain=_powertrain(top),
     )
 
 

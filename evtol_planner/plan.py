@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .io import atomic_write_text
-from .model.dynamics import ROTOR_GROUPS, STATE_NAMES, horizontal_speed_m_s, transition_efficiency
+from .model.dynamics import ROTOR_GROUPS, STATE_NAMES, electrical_fields, horizontal_speed_m_s, transition_efficiency
 
 PAPER_TABLE_4 = {"efficiency": 0.2467, "energy_j": 16.18e6, "duration_s": 13.49, "final_x_m": 356.0,
                  "max_theta_rad": 0.1}
@@ -26,6 +26,7 @@ def plan_from_solution(solution, aircraft) -> dict:
         "energy_j": s.energy_j,
         "duration_s": s.duration_s,
         "efficiency": eff,
+        **electrical_fields(aircraft, s.request.mass_kg, s.states, s.electrical_energy_j),
         "final_speed_m_s": float(horizontal_speed_m_s(final[0], final[1], final[2])),
         "success": s.success,
         "solver": {"status": s.status, "iterations": s.iterations,

@@ -167,26 +167,30 @@ def _apc_coefficients(rotor, advance_ratio):
     return loads.thrust_n / (rho * n**2 * d**4), loads.power_w / (rho * n**3 * d**5)
 
 
-def test_apc_10x5_against_uiuc_wind_tunnel():
+@pytest.mark.parametrize("resample, ct_band, cp_band", [(None, (-0.065, 0.075), (-0.10, 0.012)),
+                                                        (240, (-0.05, 0.095), (-0.082, 0.034))])
+def test_apc_10x5_against_uiuc_wind_tunnel(resample, ct_band, cp_band):
     """APC Thin Electric 10×5 at 5400 rpm (geometry, NACA 4412 polar and UIUC data as in
     CCBlade.jl's tutorial, shipped in tests/data/apc10x5): CT and CP within ±10 % of the
-    wind-tunnel values for J in 0.1–0.55, with the loads integrated to convergence (240
-    stations, chord and twist linear between the 18 measured ones)."""
-    rotor, exp = _apc_10x5(resample_stations=240)
+    wind-tunnel values for J in 0.1–0.55, on the 18 measured stations as given (integrated
+    from the hub radius 0.1 R, the first station 0.15 R evaluated, the last one the tip) and
+    with the loads converged (240 stations, chord and twist linear between the measured
+    ones). Measured: 18 stations CT −6.2…+7.2 %, CP −9.9…+0.9 %; 240: CT −4.6…+9.1 %,
+    CP −7.9…+3.1 %; each band below is those ±0.3 %."""
+    rotor, exp = _apc_10x5(resample_stations=resample)
     ct, cp = _apc_coefficients(rotor, exp[:, 0])
     err_ct, err_cp = ct / exp[:, 1] - 1, cp / exp[:, 2] - 1
     print("J", exp[:, 0], "\nCT err", np.round(err_ct, 3), "\nCP err", np.round(err_cp, 3))
-    # measured: CT −4.7 %…+9.2 %, CP −8.0 %…+3.2 %
-    assert np.all(np.abs(err_ct) <= 0.10), err_ct
-    assert np.all(np.abs(err_cp) <= 0.10), err_cp
-    assert np.mean(np.abs(err_cp)) < 0.05 and np.mean(np.abs(err_ct)) < 0.06
+    assert np.all(np.abs(err_ct) <= 0.10) and np.all(np.abs(err_cp) <= 0.10), (err_ct, err_cp)
+    assert ct_band[0] <= err_ct.min() and err_ct.max() <= ct_band[1], err_ct
+    assert cp_band[0] <= err_cp.min() and err_cp.max() <= cp_band[1], err_cp
+    assert np.mean(np.abs(err_cp)) < 0.05 and np.mean(np.abs(err_ct)) < 0.05
 
 
 def test_apc_10x5_loads_converge_in_the_station_count():
-    """The trapezoid with zero load at the tip under-integrates the tip region on the 18
-    measured stations (0.05 R apart): CP there is ~2 % low (−10.0 % vs −8.0 % against the
-    wind tunnel at J = 0.233). Resampling converges: 240 → 480 stations changes CT and CP by
-    < 0.1 %, and 18 stations differ from the converged value by more than 1 %."""
+    """The trapezoid in r with zero load at the tip under-integrates the tip segment of the 18
+    measured stations (0.05 R apart): CP there is 1.5–2.6 % below the converged value.
+    Resampling converges: 240 → 480 stations changes CT and CP by < 0.1 %."""
     rotor18, exp = _apc_10x5()
     j = exp[:, 0]
     ct18, cp18 = _apc_coefficients(rotor18, j)

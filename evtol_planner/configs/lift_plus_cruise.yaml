@@ -11,7 +11,8 @@ wing:
   aspect_ratio: 11.2             # Table 1
   oswald_efficiency: 0.8         # Table 1
   zero_lift_drag_coefficient: 0.0151   # Table 1
-  lift_slope_per_rad: 6.283185307179586  # Table 1, 2π
+  lift_slope_per_rad: 5.2606     # Helmbold (1942) finite-wing slope 2πA/(2 + √(A² + 4)) at A = 11.2
+                                 # (Table 1 gives the section value 2π; docs/model.md)
   incidence_rad: 0.1             # code (aefs)
 lift_rotors_per_group: 4         # eqs 20-21
 front_arm_m: 1.0                 # code placeholder (NDARC: ~2.1-2.3 m)
@@ -20,24 +21,33 @@ lift_rotor:
   blades: 2                      # code
   radius_m: 1.6                  # code: rotor_diameter=3.2 (the paper's "radius 3.2 m")
   hub_radius_m: 0.32             # code: 0.2 R
-  num_stations: 16               # 14 evaluated; hover thrust -3 %, power -4 % vs 60 stations (docs/model.md)
+  num_stations: 16               # hub and tip included (the zero-load ends), 14 evaluated
+  spacing: cosine                # clustered at hub and tip; with the cosine quadrature hover
+                                 # thrust and power are within 0.1 % of converged (docs/model.md)
   chord_m: [0.30, 0.20]          # code: root, tip, linear
   twist_deg: [30, 10]            # suits the NACA 4412 polar (docs/model.md)
   airfoil: {type: table_file, path: airfoils/naca4412_re1p5e6.csv}
   tip_loss: prandtl
   hub_loss: prandtl
-  integration: trapezoid
+  integration: cosine
 cruise_rotor:
   blades: 6                      # code
   radius_m: 1.425                # code: rotor_diameter=2.85
   hub_radius_m: 0.285
   num_stations: 16
+  spacing: cosine
   chord_m: [0.30, 0.20]
   twist_deg: [50, 20]                # suits the NACA 4412 polar (docs/model.md)
   airfoil: {type: table_file, path: airfoils/naca4412_re1p5e6.csv}
   tip_loss: prandtl
   hub_loss: prandtl
-  integration: trapezoid
+  integration: cosine
+powertrain:                      # shaft → battery power (model/powertrain.py); the plan minimizes battery energy
+  motor_efficiency: 0.95         # assumed: a permanent-magnet motor near its design point
+  inverter_efficiency: 0.98      # assumed: a SiC inverter
+  battery:                       # Rint model of the pack
+    open_circuit_voltage_v: 800  # assumed: 222 cells of 3.6 V in series
+    internal_resistance_ohm: 0.05  # assumed: 222s50p (200 kWh) of 11 mΩ high-power 21700 cells: 222 × 0.011 / 50
 limits:
   lift_power_max_w: 103652       # Table 3, per lift rotor
   cruise_power_max_w: 468300     # Table 3

@@ -12,6 +12,7 @@ from .atmosphere import density_kg_m3
 from .bem import Rotor, rotor_loads
 from .dynamics import RotorForces, rotor_axial_speeds_m_s, state_derivative
 from .pitch import Balance
+from .powertrain import Powertrain
 from .wind import air_relative_velocity_m_s
 from .wing import Wing
 
@@ -48,6 +49,7 @@ class Aircraft:
     mission: Mission
     source: str = ""
     balance: Balance | None = None     # where wing, tail and cruise rotor act (pitch.py); None: M_a = 0
+    powertrain: Powertrain | None = None   # motors, inverters, battery (powertrain.py); None: shaft energy
 
     def with_changes(self, mass_kg=None, lift_rotor_diameter_m=None, cruise_rotor_diameter_m=None):
         """A copy with another mass or rotor diameters (0/None keeps the configured value)."""
@@ -72,7 +74,8 @@ class Aircraft:
 @dataclass(frozen=True)
 class ModelOutputs:
     derivative: np.ndarray       # (6,) or (..., 6)
-    power_w: np.ndarray          # total power of all rotors
+    power_w: np.ndarray          # total shaft power of all rotors (eq 24)
+    electrical_power_w: np.ndarray   # taken from the battery (powertrain.py); the shaft power without one
     rotor_power_w: np.ndarray    # (..., 3) one rotor of each group
     rotor_thrust_n: np.ndarray   # (..., 3)
     rotor_torque_nm: np.ndarray  # (..., 3)
@@ -108,7 +111,7 @@ def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None
                                           air_velocity_m_s=air, elevator_rad=elevator_rad)
     return ModelOutputs(
         derivative=np.stack(derivative, -1),
-        power_w=extras["power_w"],
+        power_w=extras["power_w"], electrical_power_w=extras["electrical_power_w"],
         rotor_power_w=np.stack([forces.power_front_w, forces.power_rear_w, forces.power_cruise_w], -1),
         rotor_thrust_n=np.stack([forces.thrust_front_n, forces.thrust_rear_n, forces.thrust_cruise_n], -1),
         rotor_torque_nm=np.stack([kp[0] * lift.torque_nm[..., 0], kp[1] * lift.torque_nm[..., 1],

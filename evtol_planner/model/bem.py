@@ -45,32 +45,55 @@ class Rotor:
     airfoil: object
     tip_loss: bool = True
     hub_loss: bool = True
-    integration: str = "trapezoid"   # or "rectangle"
+    integration: str = "trapezoid"   # "trapezoid" or "cosine" over [hub, tip]; "rectangle"
 
     def __post_init__(self):
         for name in ("r_m", "chord_m", "twist_rad"):
             object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float))
 
+    def _is_end(self) -> np.ndarray:
+        """Stations at the hub or the tip radius (to 1e-9 R): those are the zero-load ends."""
+        tol = 1e-9 * self.radius_m
+        return (np.abs(self.r_m - self.hub_radius_m) <= tol) | (np.abs(self.r_m - self.radius_m) <= tol)
+
     @property
     def evaluated(self) -> np.ndarray:
-        """Indices of the stations where loads are evaluated. ``trapezoid`` takes zero load at
-        the hub and tip stations (where the Prandtl factor is 0), so only interior ones count."""
-        n = len(self.r_m)
-        return np.arange(1, n - 1) if self.integration == "trapezoid" else np.arange(n)
+        """Indices of the stations where loads are evaluated. ``trapezoid`` and ``cosine``
+        (CCBlade's convention) integrate over [hub_radius_m, radius_m] with zero load at the
+        hub and the tip radii themselves (where the Prandtl factor is 0): every given station
+        strictly inside is evaluated, and a given station at an end is that end.
+        ``rectangle`` (the paper code's midpoint sums) evaluates every station."""
+        if self.integration == "rectangle":
+            return np.arange(len(self.r_m))
+        return np.flatnonzero(~self._is_end())
 
     @property
     def num_evaluated(self) -> int:
         return len(self.evaluated)
 
     def normalized_stations(self):
-        """(r/R, chord, twist, weight/R) at the evaluated stations; weights integrate over r."""
-        r = self.r_m
-        if self.integration == "trapezoid":
-            weights = 0.5 * (r[2:] - r[:-2])
-        else:
-            weights = np.full(len(r), r[1] - r[0])
+        """(r/R, chord, twist, weight/R) at the evaluated stations; weights integrate over r.
+
+        On the nodes [R_hub, evaluated stations…, R] with zero load at both ends:
+        - ``trapezoid``: the trapezoid rule in r, weight (r_{i+1} − r_{i−1})/2;
+        - ``cosine``: the trapezoid rule in θ, r = R_hub + (R − R_hub)(1 − cos θ)/2, weight
+          (θ_{i+1} − θ_{i−1})/2 · (R − R_hub)/2 · sin θ_i. Near the tip the Prandtl factor
+          makes the loads fall like √(R − r), which is smooth in θ: on cosine-spaced stations
+          (``cosine_stations``) the default 16 (14 evaluated) are within 0.1 % of the
+          converged hover loads, against 0.8 % for the trapezoid in r (docs/model.md)."""
         idx = self.evaluated
-        return r[idx] / self.radius_m, self.chord_m[idx], self.twist_rad[idx], weights / self.radius_m
+        r = self.r_m[idx]
+        if self.integration == "rectangle":
+            weights = np.full(len(r), self.r_m[1] - self.r_m[0])
+        else:
+            nodes = np.concatenate([[self.hub_radius_m], r, [self.radius_m]])
+            if self.integration == "cosine":
+                span = self.radius_m - self.hub_radius_m
+                theta = np.arccos(np.clip(1.0 - 2.0 * (nodes - self.hub_radius_m) / span, -1.0, 1.0))
+                weights = 0.5 * (theta[2:] - theta[:-2]) * 0.5 * span * np.sin(theta[1:-1])
+            else:
+                weights = 0.5 * (nodes[2:] - nodes[:-2])
+        return r / self.radius_m, self.chord_m[idx], self.twist_rad[idx], weights / self.radius_m
 
     def with_radius(self, radius_m: float) -> "Rotor":
         """The same blade scaled radially to a new tip radius (chord and twist kept)."""
@@ -103,6 +126,14 @@ def station_geometry(rotor: Rotor, radius_m=None, column=False) -> StationGeomet
         r_norm, chord, twist, w_norm = (ca.DM(v) for v in (r_norm, chord, twist, w_norm))
     hub = rotor.hub_radius_m / rotor.radius_m * radius
     return StationGeometry(r_norm * radius, chord, twist, w_norm * radius, radius, hub, rotor.blades)
+
+
+def cosine_stations(hub_radius_m: float, radius_m: float, count: int) -> np.ndarray:
+    """``count`` stations from the hub to the tip, both included (they are the zero-load ends),
+    r_i = R_hub + (R − R_hub)(1 − cos θ_i)/2 with θ_i = iπ/(count − 1): clustered at the hub
+    and the tip, where the loads change fastest."""
+    theta = np.pi * np.arange(count) / (count - 1)
+    return hub_radius_m + (radius_m - hub_radius_m) * 0.5 * (1.0 - np.cos(theta))
 
 
 def blade_solidity(blades, chord_m, r_m, ops=NUMPY):

@@ -8,6 +8,7 @@ import numpy as np
 
 from .atmosphere import density_kg_m3
 from .backend import NUMPY
+from .powertrain import battery_power_w
 from .pitch import local_air_velocity_m_s, pitching_moment_nm, tail_forces_body_n, wing_section_moment_nm
 from .wing import lift_coefficient, wing_forces_body_n
 
@@ -50,6 +51,14 @@ def total_power_w(aircraft, rotors: RotorForces):
     return n * (rotors.power_front_w + rotors.power_rear_w) + rotors.power_cruise_w
 
 
+def electrical_power_w(aircraft, shaft_power_w, ops=NUMPY):
+    """The power taken from the battery for a total shaft power (powertrain.py); without a
+    powertrain the shaft power itself (the paper's energy, eq 24)."""
+    if aircraft.powertrain is None:
+        return shaft_power_w
+    return battery_power_w(aircraft.powertrain, shaft_power_w, ops)
+
+
 def state_derivative(aircraft, state, rotors: RotorForces, mass_kg=None, ops=NUMPY, air_velocity_m_s=None,
                      elevator_rad=0.0):
     """Eqs 1–6. ``state`` is a sequence (u, w, θ, q, x, h); returns (ẋ tuple, extras dict).
@@ -78,8 +87,9 @@ def state_derivative(aircraft, state, rotors: RotorForces, mass_kg=None, ops=NUM
     dq = moment / aircraft.pitch_inertia_kg_m2           # eq 4
     dx = u * cos_t + w * sin_t                           # eq 5
     dh = u * sin_t - w * cos_t                           # eq 6 (ż there is climb, h up here)
+    shaft = total_power_w(aircraft, rotors)
     extras.update({"alpha_rad": alpha, "lift_n": lift, "drag_n": drag, "density_kg_m3": rho,
-                   "power_w": total_power_w(aircraft, rotors)})
+                   "power_w": shaft, "electrical_power_w": electrical_power_w(aircraft, shaft, ops)})
     return (du, dw, dtheta, dq, dx, dh), extras
 
 
@@ -119,3 +129,14 @@ def transition_efficiency(mass_kg, gravity_m_s2, initial_state, final_state, ene
     delta_ke = 0.5 * mass_kg * (speed_sq(final_state) - speed_sq(initial_state))
     delta_pe = mass_kg * gravity_m_s2 * (final_state[5] - initial_state[5])
     return (delta_ke + delta_pe) / energy_j
+
+
+def electrical_fields(aircraft, mass_kg, states, electrical_energy_j) -> dict:
+    """``objective`` (the energy the plan minimizes), and with a powertrain
+    ``electrical_energy_j`` (taken from the battery) and ``electrical_efficiency`` (eq 25 on
+    it); ``energy_j`` and ``efficiency`` are always the shaft's (eqs 24–25)."""
+    if aircraft.powertrain is None:
+        return {"objective": "energy_j", "electrical_energy_j": None, "electrical_efficiency": None}
+    eff = transition_efficiency(mass_kg, aircraft.gravity_m_s2, states[0], states[-1], electrical_energy_j)
+    return {"objective": "electrical_energy_j", "electrical_energy_j": float(electrical_energy_j),
+            "electrical_efficiency": float(eff)}

@@ -20,13 +20,15 @@ from .atmosphere import density_kg_m3
 from .backend import CASADI
 from .bem import aerodynamic_speed_rad_s, inflow_residual, integrate_loads, station_geometry, station_loads
 from .environment import VECTOR_FIELDS as ENVIRONMENT_FIELDS
-from .dynamics import RotorForces, rotor_axial_speeds_m_s, state_derivative, total_power_w
+from .dynamics import RotorForces, rotor_axial_speeds_m_s, state_derivative
 from .wind import air_relative_velocity_m_s
 from .rotor_map import (advance_angle_rad, reference_speed_squared_m2_s2, thrust_from_coefficient_n,
                         torque_from_coefficient_nm)
 
-BEM_NODE_OUTPUTS = ("xdot", "power", "residual", "alpha", "lift", "thrust", "torque", "total_power")
-MAP_NODE_OUTPUTS = ("xdot", "power", "alpha", "lift", "thrust", "torque", "total_power", "upper_power")
+BEM_NODE_OUTPUTS = ("xdot", "power", "residual", "alpha", "lift", "thrust", "torque", "total_power",
+                    "electrical_power")
+MAP_NODE_OUTPUTS = ("xdot", "power", "alpha", "lift", "thrust", "torque", "total_power", "upper_power",
+                    "electrical_power")
 MAP_DATA_ROWS = 10   # per rotor: ψ0, then value, slope, curvature of c_T, c_Q and c_Q⁺
 
 
@@ -38,14 +40,15 @@ def rotor_groups(aircraft):
 
 
 def _dynamics_outputs(aircraft, x, p, thrusts, powers, elevator, air=None):
-    """ẋ (eqs 1–6 with eqs 19–21), α, L and the total power (eq 24) from one rotor of each
+    """ẋ (eqs 1–6 with eqs 19–21), α, L, the total shaft power (eq 24) and the power taken
+    from the battery (powertrain.py; the shaft power without one) from one rotor of each
     group's thrust and power (``air``: the air-relative body velocity, None in still air;
     ``elevator``: δ_e, which only an aircraft with a tail feels, pitch.py)."""
     forces = RotorForces(*thrusts, *powers)
     xdot, extras = state_derivative(aircraft, [x[i] for i in range(6)], forces, mass_kg=p[0], ops=CASADI,
                                     air_velocity_m_s=air, elevator_rad=elevator)
     return {"xdot": ca.vertcat(*xdot), "alpha": extras["alpha_rad"], "lift": extras["lift_n"],
-            "total_power": total_power_w(aircraft, forces)}
+            "total_power": extras["power_w"], "electrical_power": extras["electrical_power_w"]}
 
 
 def bem_node_function(aircraft, polar_pieces=False, environment=False) -> ca.Function:

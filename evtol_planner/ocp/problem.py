@@ -59,6 +59,7 @@ class Solution:
     multipliers: tuple = None         # (λ_z, λ_g) at the optimum, for a primal-dual warm start
     elevator_rad: np.ndarray = None                  # (K,) with a tail, else None
     elevator_control_points_rad: np.ndarray = None   # (N,) with a tail, else None
+    electrical_energy_j: float = None                # from the battery (powertrain.py); = E without one
 
 
 class TransitionProblem:
@@ -179,7 +180,8 @@ class TransitionProblem:
             rotor_speed_rad_s=out["rotor_speeds"], power_w=out["power"], alpha_rad=out["alpha"], lift_n=out["lift"],
             z=z, attempts=attempts, rotor_model=self.rotor_model.name,
             multipliers=(np.asarray(result["lam_x"]).ravel(), np.asarray(result["lam_g"]).ravel()),
-            elevator_rad=out.get("elevator"), elevator_control_points_rad=elevator_knots)
+            elevator_rad=out.get("elevator"), elevator_control_points_rad=elevator_knots,
+            electrical_energy_j=out["electrical_energy_j"])
 
     def shifted(self, solution: Solution, elapsed_s: float) -> np.ndarray:
         """z for the rest of ``solution`` (any grid of a state-carrying transcription) after

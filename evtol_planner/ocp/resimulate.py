@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 from ..model.aircraft import Aircraft, evaluate_model
 from ..model.pitch import elevator_limit_rad
 from .pitch_hold import PitchHold
-from ..model.dynamics import ROTOR_GROUPS, STATE_NAMES, horizontal_speed_m_s, transition_efficiency
+from ..model.dynamics import ROTOR_GROUPS, STATE_NAMES, electrical_fields, horizontal_speed_m_s, transition_efficiency
 from .splines import ControlSchedule
 
 
@@ -43,10 +43,10 @@ def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, r
         # the previous evaluation's inflow angles start each bracketed search tight
         out = evaluate_model(aircraft, y[:6], schedule(t), phi_guess=last_phi[0], elevator_rad=elevator(t, y))
         last_phi[0] = out.phi_rad
-        return np.append(out.derivative, out.power_w)
+        return np.concatenate([out.derivative, [out.power_w, out.electrical_power_w]])
 
     t_eval = np.linspace(0.0, duration_s, 301) if output_times is None else np.asarray(output_times)
-    sol = solve_ivp(rhs, (0.0, duration_s), np.append(initial_state, 0.0), method="DOP853",
+    sol = solve_ivp(rhs, (0.0, duration_s), np.append(initial_state, [0.0, 0.0]), method="DOP853",
                     rtol=rtol, atol=atol, t_eval=t_eval, dense_output=False)
     if not sol.success:
         raise RuntimeError(f"re-simulation failed: {sol.message}")
@@ -65,6 +65,7 @@ def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, r
         "energy_j": energy,
         "duration_s": float(duration_s),
         "efficiency": float(transition_efficiency(aircraft.mass_kg, aircraft.gravity_m_s2, states[0], final, energy)),
+        **electrical_fields(aircraft, aircraft.mass_kg, states, float(sol.y[7, -1])),
         "final_speed_m_s": float(horizontal_speed_m_s(final[0], final[1], final[2])),
         "solver": {"status": "solve_ivp " + ("success" if sol.success else "failed"), "iterations": int(sol.nfev),
                    "wall_time_s": None},
@@ -90,6 +91,8 @@ def compare(plan: dict, resim: dict, aircraft: Aircraft) -> dict:
     h = np.array(resim["states"]["h_m"])
     return {
         "energy_rel_diff": (resim["energy_j"] - plan["energy_j"]) / plan["energy_j"],
+        "electrical_energy_rel_diff": (resim["electrical_energy_j"] / plan["electrical_energy_j"] - 1
+                                       if plan.get("electrical_energy_j") and resim.get("electrical_energy_j") else None),
         "final_speed_rel_diff": (resim["final_speed_m_s"] - plan["final_speed_m_s"]) / plan["final_speed_m_s"],
         "final_altitude_diff_m": r_final["h_m"] - p_final["h_m"],
         "final_state_diff": {n: r_final[n] - p_final[n] for n in STATE_NAMES},

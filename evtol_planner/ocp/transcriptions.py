@@ -71,7 +71,8 @@ def collocation_point_function(aircraft, node: ca.Function, elevator=False) -> c
     """φ(w, p, q) = y, everything nonlinear the collocation needs at one point (the rest is
     linear in z and y, see separable.py): w = [X/σ_x (6), Ω/σ_Ω (3), δ/σ_δ (with ``elevator``), T/σ_T],
     p = [mass, R_lift, R_cruise, 1/n], q = the rotor model's point data;
-    y = [T·ẋ/(2n)/σ_x (6), T·P/n/σ_E, P⁺_lift,f/P_max, P⁺_lift,r/P_max, P⁺_cruise/P_max, ẋ]."""
+    y = [T·ẋ/(2n)/σ_x (6), T·P_e/n/σ_E, P⁺_lift,f/P_max, P⁺_lift,r/P_max, P⁺_cruise/P_max, ẋ], P_e the
+    power the objective integrates: from the battery with a powertrain, else the shaft power."""
     width = 10 + int(elevator)
     w, p, q = ca.SX.sym("w", width), ca.SX.sym("p", 4), ca.SX.sym("q", node.size1_in("q"))
     x = w[0:6] * ca.DM(STATE_SCALE)
@@ -80,7 +81,7 @@ def collocation_point_function(aircraft, node: ca.Function, elevator=False) -> c
     out = node(state=x, omega=w[6:9] * SPEED_SCALE_RAD_S, p=p[:3], q=q, elevator=delta)
     lim, upper = aircraft.limits, out["upper_power"]
     y = ca.vertcat(duration * out["xdot"] * p[3] / 2 / ca.DM(STATE_SCALE),
-                   duration * out["total_power"] * p[3] / ENERGY_SCALE_J,
+                   duration * out["electrical_power"] * p[3] / ENERGY_SCALE_J,
                    upper[0] / lim.lift_power_max_w, upper[1] / lim.lift_power_max_w, upper[2] / lim.cruise_power_max_w,
                    horizontal_speed_m_s(x[0], x[1], x[2], CASADI))
     return ca.Function("map_point", [w, p, q], [y], ["w", "p", "q"], ["y"])
@@ -186,6 +187,7 @@ class CollocationScheme:
                                     q=model.point_data(z, p), elevator=elevator[None, :])
             out = {k: np.asarray(val) for k, val in out.items()}
             return {"energy_j": float(v["duration"] / n * out["total_power"].ravel() @ quadrature),
+                    "electrical_energy_j": float(v["duration"] / n * out["electrical_power"].ravel() @ quadrature),
                     "duration_s": float(v["duration"]), "controls": v["controls"], "fractions": setup.fractions,
                     "states": v["states"].T, "rotor_speeds": v["rotor_speeds"].T, "power": out["power"].T,
                     "alpha": out["alpha"].ravel(), "lift": out["lift"].ravel(),
@@ -227,12 +229,13 @@ class PaperMarch:
         S = ca.DM(natural_spline_matrix(lay.control_points, setup.fractions))
         dt, model_p = duration / n, p[:3]
         X = ca.vertcat(ac.mission.initial_speed_m_s, 0, 0, 0, 0, p[3])
-        states, power, upper, alpha, lift, energy = [X], [], [], [], [], 0
+        states, power, upper, alpha, lift, energy, electrical = [X], [], [], [], [], 0, 0
         for k in range(n):
             first = node(state=X, omega=omega[:, 2 * k], p=model_p)
             mid = node(state=X + dt / 2 * first["xdot"], omega=omega[:, 2 * k + 1], p=model_p)
             X = X + dt * mid["xdot"]
             energy = energy + dt * mid["total_power"]
+            electrical = electrical + dt * mid["electrical_power"]
             power += [first["power"], mid["power"]]
             upper += [first["upper_power"], mid["upper_power"]]
             alpha.append(first["alpha"]), lift.append(first["lift"])
@@ -253,15 +256,15 @@ class PaperMarch:
               horizontal_speed_m_s(X[0], X[1], X[2], CASADI))
         g.add("final_pitch_rate", 1, 0.0, 0.0, X[3])
         H = ca.DM(setup.regularization)
-        nlp = {"x": z, "p": p, "f": energy / ENERGY_SCALE_J + 0.5 * ca.dot(z, ca.mtimes(H, z)),
+        nlp = {"x": z, "p": p, "f": electrical / ENERGY_SCALE_J + 0.5 * ca.dot(z, ca.mtimes(H, z)),
                "g": ca.vertcat(*g.expressions)}
         values = ca.Function("outputs", [z, p], [energy, duration, v["controls"], X_nodes, omega[:, ::2],
-                                                 power[:, ::2], alpha, lift])
+                                                 power[:, ::2], alpha, lift, electrical])
         fractions = np.linspace(0.0, 1.0, n + 1)           # the plan reports the march's nodes
 
         def outputs(z_num, p_num):
-            e, T, c, x_nodes, om, pw, a, l = (np.asarray(val) for val in values(z_num, p_num))
-            return {"energy_j": e.item(), "duration_s": T.item(), "controls": c, "fractions": fractions,
+            e, T, c, x_nodes, om, pw, a, l, e_el = (np.asarray(val) for val in values(z_num, p_num))
+            return {"energy_j": e.item(), "electrical_energy_j": e_el.item(), "duration_s": T.item(), "controls": c, "fractions": fractions,
                     "states": x_nodes.T, "rotor_speeds": om.T, "power": pw.T, "alpha": a.ravel(), "lift": l.ravel()}
 
         return BuiltNLP(nlp, {}, g, outputs)
