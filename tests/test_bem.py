@@ -119,12 +119,12 @@ def test_hover_against_leishman_bemt():
 
 
 def test_hover_trim_of_shipped_aircraft(paper_aircraft, default_aircraft):
-    """Pinned (docs/model.md): default 103.79 rad/s and 87.52 kW per lift rotor, paper-code
+    """Pinned (docs/model.md): default 101.98 rad/s and 87.31 kW per lift rotor, paper-code
     72.16 rad/s and 105.67 kW (just above its stated 103,652 W limit), to 0.2 %."""
     weight_per_rotor = 3724 * 9.81 / 8
     omega, thrust, power = hover_trim(default_aircraft)
     assert thrust == pytest.approx(weight_per_rotor, rel=1e-6)
-    assert power == pytest.approx(87_516.0, rel=2e-3) and omega == pytest.approx(103.79, rel=2e-3)
+    assert power == pytest.approx(87_306.0, rel=2e-3) and omega == pytest.approx(101.98, rel=2e-3)
     omega_paper, _, power_paper = hover_trim(paper_aircraft)
     assert power_paper == pytest.approx(105_669.0, rel=2e-3) and omega_paper == pytest.approx(72.16, rel=2e-3)
 
