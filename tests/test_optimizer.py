@@ -135,14 +135,16 @@ def test_paper_march_with_the_map_is_one_problem_per_diameter_and_reports_its_er
 
 # The shipped nominal plans, pinned (benchmarks/reproduction.py, docs/reproduction.md): a 1 %
 # change of any model term moves E by more than these tolerances (tests/mutants.py shows it)
-NOMINAL = {"default": (14.3707e6, 17.43, 40), "paper_code": (17.2270e6, 20.27, 42)}
+NOMINAL = {"default": (14.6314e6, 17.26, 48), "paper_code": (17.2270e6, 20.27, 42)}
+NOMINAL_BATTERY_ENERGY_J = {"default": 17.3307e6, "paper_code": None}   # the objective with a powertrain
 
 
 @pytest.mark.parametrize("config", ["default", "paper_code"])
 def test_nominal_plans_are_pinned_and_the_default_one_flies_as_planned(config, default_aircraft, paper_aircraft):
-    """The 60-interval plans users get: E within 2e-4, T within 0.02 s, IPOPT iterations within
-    ±3 of the pinned values; the default plan re-simulates through the full BEM within 0.05 % in
-    energy and final speed and 0.05 m in final altitude (measured +0.003 %, +0.009 %, −0.00 m)."""
+    """The 60-interval plans users get: E (and the default's battery energy) within 2e-4, T
+    within 0.02 s, IPOPT iterations within ±3 of the pinned values; the default plan
+    re-simulates through the full BEM within 0.05 % in shaft and battery energy and final
+    speed and 0.05 m in final altitude (measured +0.0006 %, +0.0006 %, −0.007 %, +0.012 m)."""
     ac = default_aircraft if config == "default" else paper_aircraft
     energy, duration, iterations = NOMINAL[config]
     sol = ProblemCache(ac).solve(PlanRequest())
@@ -151,9 +153,14 @@ def test_nominal_plans_are_pinned_and_the_default_one_flies_as_planned(config, d
     assert sol.energy_j == pytest.approx(energy, rel=2e-4)
     assert sol.duration_s == pytest.approx(duration, abs=0.02)
     assert abs(sol.iterations - iterations) <= 3
+    battery = NOMINAL_BATTERY_ENERGY_J[config]
+    assert (ac.powertrain is None) == (battery is None)
+    if battery is not None:
+        assert sol.electrical_energy_j == pytest.approx(battery, rel=2e-4)
     if config == "default":
         plan = plan_from_solution(sol, ac)
         cmp = compare(plan, resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0]), ac)
         print({k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")})
         assert abs(cmp["energy_rel_diff"]) < 5e-4 and abs(cmp["final_speed_rel_diff"]) < 5e-4
+        assert abs(cmp["electrical_energy_rel_diff"]) < 5e-4
         assert abs(cmp["final_altitude_diff_m"]) < 0.05

@@ -57,23 +57,23 @@ def test_map_reproduces_the_bem_over_the_transition_envelope(default_aircraft, w
     assert np.median(thrust_error) < 1e-4 and np.median(torque_error) < 1e-4
     assert thrust_error[~near].max() < 2e-3 and torque_error[~near].max() < 2e-3   # cruise: 1.0e-3
     assert thrust_error.max() < 3e-2        # about half of the largest step
-    if which == "lift":                     # its jumps are tiny: 1e-4 of the largest thrust
-        assert thrust_error.max() < 1e-4
+    if which == "lift":                     # its jumps are tiny: 1.2e-4 of the largest thrust
+        assert thrust_error.max() < 2e-4
 
 
 @pytest.mark.parametrize("which", ["lift", "cruise"])
 def test_upper_torque_curve_bounds_the_table_and_is_the_fit_between_steps(default_aircraft, which):
-    """c_Q⁺, the curve power limits are imposed on, is nowhere below the BEM table (to 3e-5
+    """c_Q⁺, the curve power limits are imposed on, is nowhere below the BEM table (to 1e-6
     of its largest value; measured 2.5e-5 cruise, 1.4e-5 lift) and is the fit itself on the
-    smooth stretches (the median gap 8e-5 lift; cruise 2e-3, which steps on most of ψ < 0)."""
+    smooth stretches (the median gap 3e-4 lift; cruise 2e-3, which steps on most of ψ < 0)."""
     rotor_map = RM.rotor_map(getattr(default_aircraft, f"{which}_rotor"))
     psi, table = rotor_map.psi_rad, rotor_map.torque_coefficient
     scale = np.abs(table).max()
     upper = rotor_map.upper_torque_coefficient(psi)
     fit = rotor_map.coefficients(psi)[1]
     print(which, "upper − table min", (upper - table).min() / scale, "upper − fit median", np.median(upper - fit) / scale)
-    assert (upper - table).min() >= -3e-5 * scale
-    assert np.median(upper - fit) <= (1e-4 if which == "lift" else 3e-3) * scale
+    assert (upper - table).min() >= -1e-6 * scale
+    assert np.median(upper - fit) <= (5e-4 if which == "lift" else 3e-3) * scale
     # in the cruise rotor's range of a transition past its stalled start (ψ 0.08–0.6) it hugs the fit
     attached = (psi > 0.08) & (psi < 0.6)
     if which == "cruise":

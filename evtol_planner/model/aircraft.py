@@ -75,13 +75,13 @@ class Aircraft:
 class ModelOutputs:
     derivative: np.ndarray       # (6,) or (..., 6)
     power_w: np.ndarray          # total shaft power of all rotors (eq 24)
-    electrical_power_w: np.ndarray   # taken from the battery (powertrain.py); the shaft power without one
     rotor_power_w: np.ndarray    # (..., 3) one rotor of each group
     rotor_thrust_n: np.ndarray   # (..., 3)
     rotor_torque_nm: np.ndarray  # (..., 3)
     alpha_rad: np.ndarray
     lift_n: np.ndarray
     phi_rad: tuple = None        # (lift pair, cruise) station inflow angles, for warm starts
+    electrical_power_w: np.ndarray = None   # taken from the battery (powertrain.py); = power_w without one
 
 
 def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None, environment=None,

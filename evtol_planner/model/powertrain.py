@@ -39,11 +39,12 @@ def bus_power_w(powertrain: Powertrain, shaft_power_w):
 
 def battery_current_a(powertrain: Powertrain, bus_power_w, ops=NUMPY):
     """I = (V_oc − √(V_oc² − 4R P_bus))/(2R), written as 2P_bus/(V_oc + √(V_oc² − 4R P_bus)) (the
-    same root, without the cancellation at small P_bus). Beyond V_oc²/(4R) the discriminant
-    is held at 0 (the current at the pack's maximum power, V_oc/(2R))."""
+    same root, without the cancellation at small P_bus). Beyond V_oc²/(4R) the power is held
+    there (the current at the pack's maximum power, V_oc/(2R)), so the value stays finite
+    while an optimizer's iterate passes that far."""
     v, r = powertrain.battery_voltage_v, powertrain.battery_resistance_ohm
-    discriminant = ops.fmax(v * v - 4.0 * r * bus_power_w, 0.0)
-    return 2.0 * bus_power_w / (v + ops.sqrt(discriminant))
+    power = ops.fmin(bus_power_w, powertrain.max_bus_power_w)
+    return 2.0 * power / (v + ops.sqrt(v * v - 4.0 * r * power))
 
 
 def battery_power_w(powertrain: Powertrain, shaft_power_w, ops=NUMPY):

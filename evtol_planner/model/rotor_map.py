@@ -99,11 +99,11 @@ class RotorMap:
         # c_Q⁺ = fit + the running maximum (over ±ENVELOPE_HALFWIDTH_RAD) of the table's excess
         # over the fit: ≈ the fit on smooth stretches (excess ~1e-6), the top of each step
         # where c_Q steps (excess up to half the step). Refitting that rings a little at the
-        # plateaus' edges, so what is still below the table is added again (after 3 rounds
-        # it is nowhere below the table by more than 3e-5 of the largest |c_Q|)
+        # plateaus' edges, so what is still below the table is added again (after 5 rounds
+        # it is nowhere below the table by more than 1e-6 of the largest |c_Q|)
         window = 2 * int(round(ENVELOPE_HALFWIDTH_RAD / (psi[1] - psi[0]))) + 1
         target, upper = torque(psi), torque
-        for _ in range(3):
+        for _ in range(5):
             shortfall = np.maximum(self.torque_coefficient - upper(psi), 0.0)
             target = target + maximum_filter1d(shortfall, window, mode="nearest")
             upper = make_lsq_spline(psi, target, knots, k=3)
