@@ -143,7 +143,7 @@ def cmd_trim(args):
 def cmd_rotor(args):
     from .config import load_rotor
     from .model.atmosphere import density_kg_m3
-    from .model.bem import rotor_loads
+    from .model.edgewise import edgewise_rotor_loads
     from .request import RequestError
 
     if args.density_kg_m3 is not None and not (math.isfinite(args.density_kg_m3) and args.density_kg_m3 > 0):
@@ -154,30 +154,40 @@ def cmd_rotor(args):
     for v in args.axial_speed_m_s:
         if not (math.isfinite(v) and abs(v) <= 1000):
             raise RequestError("--axial-speed-m-s", v, "[-1000, 1000]")
+    for v in args.edgewise_speed_m_s:
+        if not (math.isfinite(v) and 0 <= v <= 1000):
+            raise RequestError("--edgewise-speed-m-s", v, "[0, 1000]")
     rotor = load_rotor(args.geometry)
     rho = args.density_kg_m3 if args.density_kg_m3 else float(density_kg_m3(0.0))
     records = []
     diameter = 2 * rotor.radius_m
     for rpm in args.rpm:
         for v in args.axial_speed_m_s:
-            omega = rpm * np.pi / 30
-            loads = rotor_loads(rotor, omega, v, rho)
-            n = rpm / 60
-            t, q, p = float(loads.thrust_n), float(loads.torque_nm), float(loads.power_w)
-            ct = t / (rho * n**2 * diameter**4) if n else float("nan")
-            cq = q / (rho * n**2 * diameter**5) if n else float("nan")
-            cp = p / (rho * n**3 * diameter**5) if n else float("nan")
-            eff = t * v / p if p > 0 and v > 0 else (0.0 if v == 0 else float("nan"))
-            records.append({"rpm": rpm, "axial_speed_m_s": v, "thrust_n": t, "torque_nm": q, "power_w": p,
-                            "ct": ct, "cq": cq, "cp": cp, "efficiency": eff})
+            for ve in args.edgewise_speed_m_s:
+                omega = rpm * np.pi / 30
+                loads = edgewise_rotor_loads(rotor, omega, v, ve, rho, inflow=args.inflow)
+                n = rpm / 60
+                t, q, p = float(loads.thrust_n), float(loads.torque_nm), float(loads.power_w)
+                ct = t / (rho * n**2 * diameter**4) if n else float("nan")
+                cq = q / (rho * n**2 * diameter**5) if n else float("nan")
+                cp = p / (rho * n**3 * diameter**5) if n else float("nan")
+                eff = t * v / p if p > 0 and v > 0 else (0.0 if v == 0 else float("nan"))
+                records.append({"rpm": rpm, "axial_speed_m_s": v, "edgewise_speed_m_s": ve,
+                                "advance_ratio": ve / (omega * rotor.radius_m) if omega else float("nan"),
+                                "thrust_n": t, "torque_nm": q, "power_w": p, "h_force_n": float(loads.h_force_n),
+                                "induced_velocity_m_s": float(loads.induced_velocity_m_s),
+                                "converged": bool(loads.converged), "ct": ct, "cq": cq, "cp": cp, "efficiency": eff})
     if args.json:
         from .io import json_clean
         print(json.dumps(json_clean(records), indent=1))
     else:
-        print(f"{'rpm':>8s} {'V m/s':>7s} {'T N':>11s} {'Q N·m':>10s} {'P W':>11s} {'CT':>9s} {'CP':>9s} {'eta':>7s}")
+        print(f"{'rpm':>8s} {'V m/s':>7s} {'Ve m/s':>7s} {'T N':>11s} {'Q N·m':>10s} {'P W':>11s} {'H N':>9s} "
+              f"{'v_i m/s':>8s} {'CT':>9s} {'CP':>9s} {'eta':>7s}")
         for r in records:
-            print(f"{r['rpm']:8.1f} {r['axial_speed_m_s']:7.2f} {r['thrust_n']:11.2f} {r['torque_nm']:10.3f} {r['power_w']:11.1f} "
-                  f"{r['ct']:9.5f} {r['cp']:9.5f} {r['efficiency']:7.4f}")
+            flag = "" if r["converged"] else "  (not converged: a stalled annulus has no steady solution here)"
+            print(f"{r['rpm']:8.1f} {r['axial_speed_m_s']:7.2f} {r['edgewise_speed_m_s']:7.2f} {r['thrust_n']:11.2f} "
+                  f"{r['torque_nm']:10.3f} {r['power_w']:11.1f} {r['h_force_n']:9.2f} {r['induced_velocity_m_s']:8.3f} "
+                  f"{r['ct']:9.5f} {r['cp']:9.5f} {r['efficiency']:7.4f}{flag}")
     return 0
 
 
@@ -311,9 +321,13 @@ def build_parser():
                    help="a plan for an aircraft with a tail: fly its elevator without the pitch hold (diverges when "
                         "the airframe is unstable in pitch)")
     s.set_defaults(func=cmd_simulate)
-    r = sub.add_parser("rotor", help="BEM analysis of one rotor over an rpm × axial-speed grid")
+    r = sub.add_parser("rotor", help="BEM analysis of one rotor over an rpm × axial-speed × edgewise-speed grid")
     r.add_argument("geometry"), r.add_argument("--rpm", type=float, nargs="+", required=True)
     r.add_argument("--axial-speed-m-s", type=float, nargs="+", default=[0.0])
+    r.add_argument("--edgewise-speed-m-s", type=float, nargs="+", default=[0.0],
+                   help="in-plane speed of the air (0: the axial BEM exactly; docs/model.md 'Edgewise flow')")
+    r.add_argument("--inflow", choices=("drees", "uniform"), default="drees",
+                   help="induced-velocity distribution over the disk in edgewise flow")
     r.add_argument("--density-kg-m3", type=float), r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_rotor)
     t = sub.add_parser("trim", help="steady level cruise trim with the lift rotors stopped")

@@ -1,6 +1,7 @@
 """`evtol-planner plan` then `evtol-planner simulate`, as a user runs them: exit codes, the JSON
 they write, and the re-simulation's agreement with the plan; bad input names the field."""
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -74,6 +75,35 @@ def test_rotor_cli_reports_the_bem_loads_and_their_coefficients():
     assert records[1]["efficiency"] == pytest.approx(records[1]["thrust_n"] * 5.0 / records[1]["power_w"], rel=1e-12)
     bad = run("rotor", APC, "--rpm", 5400, "--density-kg-m3", -1.0)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+def test_rotor_cli_in_edgewise_flow_reports_h_force_and_induced_velocity():
+    """`rotor --edgewise-speed-m-s 0 10`: every point carries thrust_n, torque_nm, power_w,
+    h_force_n and induced_velocity_m_s (the edgewise model's, edgewise.py); at 0 the axial
+    BEM's loads exactly and no H-force; at 10 m/s the values of edgewise_rotor_loads. A
+    negative edgewise speed is refused naming the flag and its range."""
+    from evtol_planner.config import load_rotor
+    from evtol_planner.model.bem import rotor_loads
+    from evtol_planner.model.atmosphere import density_kg_m3
+    from evtol_planner.model.edgewise import edgewise_rotor_loads
+    out = run("rotor", APC, "--rpm", 5400, "--axial-speed-m-s", 2, "--edgewise-speed-m-s", 0, 10, "--json")
+    assert out.returncode == 0, out.stderr
+    records = json.loads(out.stdout)
+    rotor, omega = load_rotor(APC), 5400 * math.pi / 30
+    keys = {"thrust_n", "torque_nm", "power_w", "h_force_n", "induced_velocity_m_s", "ct", "cq", "cp", "efficiency",
+            "rpm", "axial_speed_m_s", "edgewise_speed_m_s", "advance_ratio", "converged"}
+    assert all(keys <= set(r) for r in records) and [r["edgewise_speed_m_s"] for r in records] == [0.0, 10.0]
+    rho = float(density_kg_m3(0.0))      # the CLI's default, ISA sea level
+    axial = rotor_loads(rotor, omega, 2.0, rho)
+    assert records[0]["thrust_n"] == pytest.approx(float(axial.thrust_n), rel=1e-12)
+    assert records[0]["h_force_n"] == pytest.approx(0.0, abs=1e-12)
+    edge = edgewise_rotor_loads(rotor, omega, 2.0, 10.0, rho)
+    assert records[1]["h_force_n"] == pytest.approx(float(edge.h_force_n), rel=1e-9) and records[1]["h_force_n"] > 0
+    assert records[1]["induced_velocity_m_s"] == pytest.approx(float(edge.induced_velocity_m_s), rel=1e-9)
+    assert records[1]["advance_ratio"] == pytest.approx(10.0 / (omega * 0.127), rel=1e-12)
+    bad = run("rotor", APC, "--rpm", 5400, "--edgewise-speed-m-s", -1)
+    assert bad.returncode == 2 and "--edgewise-speed-m-s" in bad.stderr and "[0, 1000]" in bad.stderr
+    assert "Traceback" not in bad.stderr
 
 
 def test_plan_plot_writes_a_complete_png(tmp_path):

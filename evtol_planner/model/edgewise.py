@@ -1,0 +1,179 @@
+"""Rotor loads in edgewise flow: the BEM of ``bem.py`` resolved over azimuth.
+
+A rotor sees an axial velocity V_x (along its shaft, into the disk positive, as in ``bem.py``)
+and an edgewise velocity V_e in the disk plane. Each annulus r has two unknowns, its
+azimuth-mean axial velocity through the disk u_x = V_x + v (v the induced velocity) and its
+swirl u_θ, and two balances, each a blade-element load averaged over the azimuth ψ against
+the momentum of the annulus's mass flow (Glauert's forward-flight momentum, annulus by
+annulus, with the Prandtl factor F):
+
+    B/2 c ⟨W² C_x⟩_ψ     = 4π r F v U            (thrust)
+    B/2 c r ⟨W² C_θ⟩_ψ   = 2π r² F u_θ U         (torque)
+    U = √(V_e² + u_x²)   (the mass-flow speed; U = u_x in axial flow)
+
+At azimuth ψ (0 downstream, 90° advancing) a blade element sees
+    U_T = Ω_a r + V_e sin ψ − u_θ/2,   U_P = V_x + v (1 + k_x (r/R) cos ψ + k_y (r/R) sin ψ),
+    W² = U_T² + U_P²,  φ_ψ = atan2(U_P, U_T),  α = θ_twist − φ_ψ,
+with Drees's quasi-steady first-harmonic inflow (Leishman, Principles of Helicopter
+Aerodynamics, 2nd ed., eq 10.18): k_x = 4/3 (1 − cos χ − 1.8 μ²)/sin χ, k_y = −2μ, the wake skew
+χ = atan2(V_e, u_x), μ = V_e/(Ω_a R), evaluated at min(μ, 0.4), the range Drees fitted. The
+radial component V_e cos ψ is left out (no radial flow, as in Glauert's blade element).
+
+In axial flow (V_e = 0) every azimuth is the same, U = u_x, k_x = k_y = 0, and the two
+balances are those the Ruh–Hwang residual of ``bem.py`` (eq 14) combines into one: the
+solution is the axial BEM's, which is also where the solve starts (it then takes no step:
+``test_edgewise.py`` checks 1e-9). Beyond, the annulus unknowns are continued in V_e from
+there by damped Newton steps.
+
+Outputs: thrust T = ∫ B/2 ρ c ⟨W² C_x⟩ dr, torque Q = ∫ B/2 ρ c r ⟨W² C_θ⟩ dr, P = QΩ, the
+in-plane H-force H = ∫ B/2 ρ c ⟨W² C_θ sin ψ⟩ dr (positive along the edgewise stream: the
+rotor's drag), and the disk-mean induced velocity ∫ v 2πr dr/(πR²).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .backend import NUMPY
+from .bem import (Rotor, _section_state, aerodynamic_speed_rad_s, inflow_angle_and_momentum, prandtl_loss_factor,
+                  station_geometry)
+
+AZIMUTH_POINTS = 24          # uniform in ψ: the periodic trapezoid is exact for harmonics below 24
+DREES_MU_MAX = 0.4           # Drees's inflow coefficients are held beyond this advance ratio
+CONTINUATION_STEP_MU = 0.025 # the edgewise speed is reached in steps of this advance ratio
+NEWTON_ITERATIONS = 40       # per continuation step (most take 3–6)
+NEWTON_TOLERANCE = 1e-10     # on the balances, relative to their scale
+INFLOW_MODELS = ("drees", "uniform")
+
+
+@dataclass(frozen=True)
+class EdgewiseLoads:
+    thrust_n: np.ndarray
+    torque_nm: np.ndarray
+    power_w: np.ndarray
+    h_force_n: np.ndarray                 # in-plane, along the edgewise stream
+    induced_velocity_m_s: np.ndarray      # disk-mean v
+    converged: np.ndarray                 # every annulus's balances met (to 1e-10 of its scale)
+
+
+def azimuths_rad(count=AZIMUTH_POINTS):
+    return 2.0 * np.pi * np.arange(count) / count
+
+
+def drees_coefficients(edgewise_m_s, axial_flow_m_s, tip_speed_m_s):
+    """(k_x, k_y) of Drees's linear inflow, the wake skew χ = atan(|V_e|/|u_x|) ∈ [0, π/2], with
+    1 − cos χ over sin χ written as tan(χ/2) and
+    1.8μ²/sin χ as 1.8μ·U/(Ω_a R), so both are 0, not 0/0, in axial flow."""
+    mu = np.minimum(np.abs(edgewise_m_s) / tip_speed_m_s, DREES_MU_MAX)
+    chi = np.arctan2(np.abs(edgewise_m_s), np.abs(axial_flow_m_s))   # flow from either side of the disk
+    flow = np.hypot(edgewise_m_s, axial_flow_m_s)
+    over_sin = np.where(np.abs(edgewise_m_s) > 0, mu * flow / np.maximum(np.abs(edgewise_m_s), 1e-300), 0.0)
+    k_x = 4.0 / 3.0 * (np.tan(0.5 * chi) - 1.8 * mu * over_sin)
+    side = np.sign(edgewise_m_s)       # ψ = 0 downstream and 90° advancing, for either direction
+    return side * k_x, -2.0 * side * mu
+
+
+def _balances(v, u_theta, omega, axial, edgewise, rotor: Rotor, geom, psi, inflow="drees"):
+    """(thrust balance, torque balance) per station, units N/m/ρ and N·m/m/ρ, and the pieces
+    the loads need. Arrays: stations along the last axis; ψ along a new one before it."""
+    tip_speed = aerodynamic_speed_rad_s(omega) * geom.radius
+    vt = aerodynamic_speed_rad_s(omega) * geom.r
+    u_x = axial + v
+    k_x, k_y = drees_coefficients(edgewise, u_x, tip_speed) if inflow == "drees" else (0.0 * v, 0.0 * v)
+    s, c = np.sin(psi)[:, None], np.cos(psi)[:, None]
+    x = geom.r / geom.radius
+    u_p = axial[..., None, :] + v[..., None, :] * (1.0 + (k_x[..., None, :] * c + k_y[..., None, :] * s) * x)
+    u_t = vt[..., None, :] + edgewise[..., None, :] * s - 0.5 * u_theta[..., None, :]
+    w2 = u_p**2 + u_t**2
+    # the azimuth's flow angle on the branch of the mean one, φ̄ ∈ (−π/2, π/2] as bem.py's φ:
+    # atan2 itself wherever the mean tangential flow is forward (all but stopped rotors)
+    mean_t = vt - 0.5 * u_theta
+    mean_phi = np.arctan(u_x / np.where(mean_t == 0, 1e-300, mean_t))
+    branch = (mean_phi - np.arctan2(u_x, mean_t))[..., None, :]
+    phi = np.arctan2(u_p, u_t) + branch
+    cl, cd = rotor.airfoil.coefficients(geom.twist - phi, NUMPY)
+    c_x = cl * np.cos(phi) - cd * np.sin(phi)
+    c_theta = cl * np.sin(phi) + cd * np.cos(phi)
+    loss = prandtl_loss_factor(mean_phi, geom, rotor.tip_loss, rotor.hub_loss)
+    flow = np.where(u_x >= 0, 1.0, -1.0) * np.hypot(edgewise, u_x)
+    half_bc = 0.5 * geom.blades * geom.chord
+    thrust_be = half_bc * np.mean(w2 * c_x, axis=-2)
+    torque_be = half_bc * geom.r * np.mean(w2 * c_theta, axis=-2)
+    h_be = half_bc * np.mean(w2 * c_theta * s, axis=-2)
+    f_thrust = thrust_be - 4.0 * np.pi * geom.r * loss * v * flow
+    f_torque = torque_be - 2.0 * np.pi * geom.r**2 * loss * u_theta * flow
+    return f_thrust, f_torque, (thrust_be, torque_be, h_be)
+
+
+def _axial_start(rotor, geom, omega, axial):
+    """(v, u_θ, momentum) of the axial BEM's canonical solution (bem.py, eqs 14–16) per
+    station; where momentum theory has no solution there (a stopped rotor in deep descent)
+    v = u_θ = 0: the blade elements alone, as ``bem.rotor_loads`` has them."""
+    phi, exists = inflow_angle_and_momentum(omega, axial, rotor, geom)
+    om, vx = omega[..., None], axial[..., None]
+    vt, sigma, _c_x, c_theta, loss = _section_state(phi, om, vx, rotor, geom, NUMPY)
+    denominator = 4.0 * loss * np.sin(phi) * np.cos(phi) + sigma * c_theta
+    u_x = 4.0 * loss * vt * np.sin(phi) ** 2 / denominator
+    u_theta = 2.0 * sigma * c_theta * vt / denominator
+    return np.where(exists, u_x - vx, 0.0), np.where(exists, u_theta, 0.0), exists
+
+
+def _newton(v, u_theta, solving, om, vx, ve, rotor, geom, psi, inflow, scale):
+    """Damped Newton on both balances of every station in ``solving`` (a forward-difference
+    Jacobian, 2 × 2 per station); → (v, u_θ, balances met)."""
+    met = ~solving
+    for _ in range(NEWTON_ITERATIONS):
+        f1, f2, _ = _balances(v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
+        met = ~solving | (np.maximum(np.abs(f1), np.abs(f2)) / scale < NEWTON_TOLERANCE)
+        if np.all(met):
+            break
+        h_v, h_t = 1e-6 * (np.abs(v) + 1.0), 1e-6 * (np.abs(u_theta) + 1.0)
+        g1, g2, _ = _balances(v + h_v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
+        e1, e2, _ = _balances(v, u_theta + h_t, om, vx, ve, rotor, geom, psi, inflow)
+        a, b, c, d = (g1 - f1) / h_v, (e1 - f1) / h_t, (g2 - f2) / h_v, (e2 - f2) / h_t
+        det = a * d - b * c
+        det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+        with np.errstate(over="ignore", invalid="ignore"):
+            dv, dt = -(d * f1 - b * f2) / det, -(a * f2 - c * f1) / det
+        # damped: no step longer than half the section's speed scale
+        step = np.hypot(dv, dt)
+        factor = np.where(np.isfinite(step), np.minimum(1.0, 0.5 * np.sqrt(scale / geom.chord) / np.maximum(step, 1e-300)), 0.0)
+        v = np.where(met, v, v + factor * np.nan_to_num(dv))
+        u_theta = np.where(met, u_theta, u_theta + factor * np.nan_to_num(dt))
+    return v, u_theta, met
+
+
+def edgewise_rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, density_kg_m3,
+                         radius_m=None, azimuth_points=AZIMUTH_POINTS, inflow="drees") -> EdgewiseLoads:
+    """Loads of one rotor at rotor speed Ω, axial speed V_x and edgewise speed V_e (the module
+    docstring's model); the inputs broadcast against each other. ``inflow``: "drees" (the
+    first-harmonic distribution over the disk) or "uniform" (each annulus's v the same at
+    every azimuth: Glauert's momentum theory, annulus by annulus)."""
+    if inflow not in INFLOW_MODELS:
+        raise ValueError(f"field 'inflow' = {inflow!r} must be one of {list(INFLOW_MODELS)}")
+    omega, axial, edgewise, rho = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in
+                                                        (omega_rad_s, axial_speed_m_s, edgewise_speed_m_s,
+                                                         density_kg_m3)))
+    geom = station_geometry(rotor, radius_m)
+    psi = azimuths_rad(azimuth_points)
+    v, u_theta, momentum = _axial_start(rotor, geom, omega, axial)
+    tip_speed = aerodynamic_speed_rad_s(omega) * geom.radius
+    om, vx, ve = omega[..., None], axial[..., None], edgewise[..., None]
+    scale = (tip_speed[..., None] ** 2 + vx**2 + ve**2) * geom.chord
+    # in axial flow the axial solution is the answer as it stands (exactly bem.rotor_loads)
+    solving = momentum & (ve != 0)
+    met = ~solving
+    steps = int(max(1, np.ceil(np.max(np.abs(edgewise) / tip_speed) / CONTINUATION_STEP_MU)))
+    if np.any(solving):
+        for k in range(1, steps + 1):
+            v, u_theta, met = _newton(v, u_theta, solving, om, vx, ve * (k / steps), rotor, geom, psi, inflow,
+                                      scale)
+    _, _, (thrust_be, torque_be, h_be) = _balances(v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
+    w = geom.weight
+    thrust = rho * np.sum(thrust_be * w, axis=-1)
+    torque = rho * np.sum(torque_be * w, axis=-1)
+    induced = np.sum(v * 2.0 * np.pi * geom.r * w, axis=-1) / (np.pi * geom.radius**2)
+    return EdgewiseLoads(thrust_n=thrust, torque_nm=torque, power_w=torque * omega,
+                         h_force_n=rho * np.sum(h_be * w, axis=-1), induced_velocity_m_s=induced,
+                         converged=np.all(met, axis=-1))

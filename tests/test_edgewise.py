@@ -1,0 +1,105 @@
+"""Rotors in edgewise flow (model/edgewise.py): the axial limit, Glauert's forward-flight
+momentum theory, the translational-lift power bucket and the H-force."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from evtol_planner.model.bem import rotor_loads
+from evtol_planner.model.edgewise import edgewise_rotor_loads
+
+RHO = 1.2
+
+
+def _trimmed(rotor, thrust_n, edgewise_m_s, inflow="drees"):
+    """(Ω, loads) at which the rotor gives ``thrust_n`` at edgewise speed V_e, V_x = 0 (secant on Ω)."""
+    omegas, errors = [90.0, 110.0], []
+    for omega in omegas:
+        errors.append(float(edgewise_rotor_loads(rotor, omega, 0.0, edgewise_m_s, RHO, inflow=inflow).thrust_n) - thrust_n)
+    for _ in range(30):
+        omega = omegas[-1] - errors[-1] * (omegas[-1] - omegas[-2]) / (errors[-1] - errors[-2])
+        omegas.append(omega)
+        errors.append(float(edgewise_rotor_loads(rotor, omega, 0.0, edgewise_m_s, RHO, inflow=inflow).thrust_n) - thrust_n)
+        if abs(errors[-1]) < 1e-7 * thrust_n:
+            break
+    loads = edgewise_rotor_loads(rotor, omegas[-1], 0.0, edgewise_m_s, RHO, inflow=inflow)
+    assert loads.converged and abs(errors[-1]) < 1e-6 * thrust_n
+    return omegas[-1], loads
+
+
+def _glauert_induced_velocity(thrust_n, radius_m, edgewise_m_s):
+    """Glauert: v = v_h²/√(V² + v²) (level disk, V_x = 0), v_h = √(T/(2ρπR²)); the positive root
+    of v⁴ + V²v² − v_h⁴ = 0."""
+    v_h2 = thrust_n / (2 * RHO * np.pi * radius_m**2)
+    return np.sqrt(-0.5 * edgewise_m_s**2 + np.sqrt(0.25 * edgewise_m_s**4 + v_h2**2))
+
+
+@pytest.mark.parametrize("which", ["lift_rotor", "cruise_rotor"])
+def test_in_axial_flow_it_is_the_axial_bem(default_aircraft, paper_aircraft, which):
+    """V_e = 0 over Ω 0–200 rad/s × V_x −5…45 m/s, including stopped rotors in descent and
+    windmilling ones: thrust and torque of bem.rotor_loads within 1e-9 (measured 1e-15), an
+    H-force of rounding only (the azimuth sum of sin ψ)."""
+    for ac in (default_aircraft, paper_aircraft):
+        rotor = getattr(ac, which)
+        omega, axial = np.meshgrid(np.linspace(0.0, 200.0, 9), np.array([-5.0, -1.0, 0.0, 2.0, 15.0, 45.0]))
+        edge = edgewise_rotor_loads(rotor, omega, axial, 0.0, RHO)
+        ref = rotor_loads(rotor, omega, axial, RHO)
+        np.testing.assert_allclose(edge.thrust_n, ref.thrust_n, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(edge.torque_nm, ref.torque_nm, rtol=1e-9, atol=1e-9)
+        assert np.all(np.abs(edge.h_force_n) <= 1e-12 * (np.abs(ref.thrust_n) + 1)) and np.all(edge.converged)
+
+
+def test_uniform_inflow_follows_glauerts_momentum_theory(default_aircraft):
+    """Band stated in advance: induced power P_i = T·v̄ within 5 % of Glauert's T·v at the same
+    thrust for μ 0.05–0.4 of the hover tip speed (0.05–0.48 at the trimmed one), with uniform
+    inflow and no tip or hub loss (the assumptions of
+    Glauert's theory; measured −2.6 %…−0.2 %: the annuli's non-uniform hover inflow). The lift
+    rotor trimmed by Ω to the hover weight share of the default aircraft."""
+    rotor = dataclasses.replace(default_aircraft.lift_rotor, tip_loss=False, hub_loss=False)
+    thrust = default_aircraft.mass_kg * default_aircraft.gravity_m_s2 / 8
+    omega_hover, _ = _trimmed(rotor, thrust, 0.0, "uniform")
+    for mu in (0.05, 0.1, 0.2, 0.3, 0.4):
+        edgewise = mu * omega_hover * rotor.radius_m
+        omega, loads = _trimmed(rotor, thrust, edgewise, "uniform")
+        ratio = float(loads.induced_velocity_m_s) / _glauert_induced_velocity(thrust, rotor.radius_m, edgewise)
+        print(f"mu {edgewise / (omega * rotor.radius_m):.3f}: T v / (T v_Glauert) = {ratio:.4f}")
+        assert abs(ratio - 1) <= 0.05
+
+
+def test_translational_lift_and_the_power_bucket(default_aircraft):
+    """The default lift rotor at the hover weight share, Drees inflow with tip and hub loss:
+    - induced velocity falls with speed as Glauert's does, within 10 % after normalizing by
+      hover (measured +1…+8 %: the Drees distribution and tip loss);
+    - shaft power plus the power of the rotor's own in-plane drag, P + H·V_e, falls from hover
+      to a minimum at μ 0.2–0.5 at least 25 % below hover (measured −40 % at μ 0.34) and rises
+      beyond (μ 0.65 above the minimum): the power bucket."""
+    rotor = default_aircraft.lift_rotor
+    thrust = default_aircraft.mass_kg * default_aircraft.gravity_m_s2 / 8
+    omega_hover, hover = _trimmed(rotor, thrust, 0.0)
+    v_h = _glauert_induced_velocity(thrust, rotor.radius_m, 0.0)
+    mus, power = [0.0], [float(hover.power_w)]
+    for mu in (0.1, 0.2, 0.3, 0.35, 0.4, 0.5, 0.65):
+        edgewise = mu * omega_hover * rotor.radius_m
+        omega, loads = _trimmed(rotor, thrust, edgewise)
+        mus.append(edgewise / (omega * rotor.radius_m))
+        power.append(float(loads.power_w + loads.h_force_n * edgewise))
+        if mu <= 0.4:
+            glauert = _glauert_induced_velocity(thrust, rotor.radius_m, edgewise) / v_h
+            assert abs(float(loads.induced_velocity_m_s / hover.induced_velocity_m_s) / glauert - 1) <= 0.10
+    power, mus = np.array(power), np.array(mus)
+    print(np.round(mus, 3), np.round(power / power[0], 3))
+    k = int(np.argmin(power))
+    assert 0.2 <= mus[k] <= 0.5 and power[k] <= 0.75 * power[0]
+    assert np.all(np.diff(power[:k + 1]) < 0) and power[-1] > power[k]
+
+
+def test_the_h_force_opposes_the_edgewise_stream_and_grows_with_it(default_aircraft):
+    """At fixed Ω: H = 0 in axial flow, H > 0 (along the stream) and increasing in V_e for 0–40
+    m/s, odd in V_e (the stream from the other side reverses it) while thrust is even."""
+    for rotor, omega in ((default_aircraft.lift_rotor, 100.0), (default_aircraft.cruise_rotor, 150.0)):
+        speeds = np.array([0.0, 2.0, 5.0, 10.0, 20.0, 30.0, 40.0])
+        loads = edgewise_rotor_loads(rotor, omega, 0.0, speeds, RHO)
+        assert abs(loads.h_force_n[0]) <= 1e-12 * loads.thrust_n[0] and np.all(np.diff(loads.h_force_n) > 0)
+        mirrored = edgewise_rotor_loads(rotor, omega, 0.0, -speeds, RHO)
+        np.testing.assert_allclose(mirrored.h_force_n, -loads.h_force_n, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(mirrored.thrust_n, loads.thrust_n, rtol=1e-9)
