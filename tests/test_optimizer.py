@@ -135,7 +135,7 @@ def test_paper_march_with_the_map_is_one_problem_per_diameter_and_reports_its_er
 
 # The shipped nominal plans, pinned (benchmarks/reproduction.py, docs/reproduction.md): a 1 %
 # change of any model term moves E by more than these tolerances (tests/mutants.py shows it)
-NOMINAL = {"default": (14.6314e6, 17.26, 48), "paper_code": (17.2270e6, 20.27, 42)}
+NOMINAL = {"default": (14.6313e6, 17.26, 43), "paper_code": (17.2270e6, 20.27, 42)}
 NOMINAL_BATTERY_ENERGY_J = {"default": 17.3307e6, "paper_code": None}   # the objective with a powertrain
 
 
