@@ -236,6 +236,7 @@ def aircraft_from_dict(data, where: str, base_dir: Path) -> Aircraft:
         source=where,
         balance=_balance(top),
         powertrain=_powertrain(top),
+        rotor_flow=top.choice("rotor_flow", ("axial", "edgewise"), "axial"),
     )
 
 

@@ -136,6 +136,10 @@ class Simulator:
         self.step_s = step_s
         self.altitude_m = altitude_m
         self.disturbance = disturbance or Disturbance()
+        # the compiled kernels solve the axial BEM: rotors in edgewise flow step numerically
+        # (edgewise.py, warm-started Newton; offline speeds, not real time)
+        self._edgewise = aircraft.rotor_flow == "edgewise"
+        compiled = compiled and not self._edgewise
         self._kernel = self._careful_kernel = None
         self._batch = None
         if compiled:
@@ -202,8 +206,8 @@ class Simulator:
         return float(self.env[0]), float(self.env[1])
 
     def _phi_structured(self):
-        if self._phi is None:
-            return None
+        if self._phi is None or self._edgewise:
+            return self._phi
         n_l = self.aircraft.lift_rotor.num_evaluated
         return self._phi[:2 * n_l].reshape(2, n_l), self._phi[2 * n_l:]
 
@@ -211,7 +215,7 @@ class Simulator:
         # the previous evaluation's inflow angles make each bracketed search start tight
         out = evaluate_model(self.aircraft, y[:6], self.speeds, phi_guess=self._phi_structured(),
                              environment=self._environment(), elevator_rad=self.elevator_rad)
-        self._phi = phi_vector(out.phi_rad)
+        self._phi = out.phi_rad if self._edgewise else phi_vector(out.phi_rad)
         return np.append(out.derivative, out.power_w), out
 
     def step(self) -> None:

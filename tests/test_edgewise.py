@@ -103,3 +103,39 @@ def test_the_h_force_opposes_the_edgewise_stream_and_grows_with_it(default_aircr
         mirrored = edgewise_rotor_loads(rotor, omega, 0.0, -speeds, RHO)
         np.testing.assert_allclose(mirrored.h_force_n, -loads.h_force_n, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(mirrored.thrust_n, loads.thrust_n, rtol=1e-9)
+
+
+def test_the_dynamics_carry_the_h_forces(default_aircraft):
+    """``rotor_flow: edgewise``: eqs 1–2 by hand from each rotor's edgewise loads at u = 20,
+    w = 0.5 m/s, θ = 0.05 rad (the lift rotors see V_x = −w, V_e = u; the cruise rotor V_x = u,
+    V_e = w): u̇ = −g sin θ + (F_ax + T_c − 4(H_1 + H_2))/m, ẇ = g cos θ + (F_az − 4(T_1 + T_2) − H_c)/m,
+    within 1e-9; the simulator then steps this model (its compiled kernels are axial)."""
+    import math
+
+    from evtol_planner.model.aircraft import evaluate_model
+    from evtol_planner.model.atmosphere import density_kg_m3
+    from evtol_planner.model.wing import wing_forces_body_n
+    from sim_node.simulator import Simulator
+
+    ac = dataclasses.replace(default_aircraft, rotor_flow="edgewise")
+    state, speeds = np.array([20.0, 0.5, 0.05, 0.0, 0.0, 100.0]), np.array([95.0, 90.0, 150.0])
+    out = evaluate_model(ac, state, speeds)
+    rho = float(density_kg_m3(100.0))
+    front = edgewise_rotor_loads(ac.lift_rotor, 95.0, -0.5, 20.0, rho)
+    rear = edgewise_rotor_loads(ac.lift_rotor, 90.0, -0.5, 20.0, rho)
+    cruise = edgewise_rotor_loads(ac.cruise_rotor, 150.0, 20.0, 0.5, rho)
+    fax, faz, *_ = wing_forces_body_n(ac.wing, 20.0, 0.5, rho)
+    m, g = ac.mass_kg, ac.gravity_m_s2
+    du = -g * math.sin(0.05) + (fax + cruise.thrust_n - 4 * (front.h_force_n + rear.h_force_n)) / m
+    dw = g * math.cos(0.05) + (faz - 4 * (front.thrust_n + rear.thrust_n) - cruise.h_force_n) / m
+    assert out.derivative[0] == pytest.approx(float(du), rel=1e-9)
+    assert out.derivative[1] == pytest.approx(float(dw), rel=1e-9)
+    assert front.h_force_n > 50 and out.rotor_h_force_n[0] == pytest.approx(float(front.h_force_n), rel=1e-12)
+    # the axial model of the same aircraft differs by the translational lift
+    axial = evaluate_model(default_aircraft, state, speeds)
+    assert out.rotor_thrust_n[0] > 1.05 * axial.rotor_thrust_n[0]
+    sim = Simulator(ac, step_s=1 / 200)
+    assert sim._kernel is None
+    sim.set_rotor_speeds(sim.hover_speeds_rad_s)
+    sim.step()
+    assert np.all(np.isfinite(sim.sim.state))

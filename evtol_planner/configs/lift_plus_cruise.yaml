@@ -14,6 +14,8 @@ wing:
   lift_slope_per_rad: 5.2606     # Helmbold (1942) finite-wing slope 2πA/(2 + √(A² + 4)) at A = 11.2
                                  # (Table 1 gives the section value 2π; docs/model.md)
   incidence_rad: 0.1             # code (aefs)
+rotor_flow: axial                # "edgewise": the numeric model adds in-plane flow and H-forces (model/edgewise.py);
+                                 # the planner's maps and the simulator's kernel are axial (docs/model.md)
 lift_rotors_per_group: 4         # eqs 20-21
 front_arm_m: 1.0                 # code placeholder (NDARC: ~2.1-2.3 m)
 rear_arm_m: 1.0

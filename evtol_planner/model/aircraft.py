@@ -10,7 +10,8 @@ import numpy as np
 
 from .atmosphere import density_kg_m3
 from .bem import Rotor, rotor_loads
-from .dynamics import RotorForces, rotor_axial_speeds_m_s, state_derivative
+from .dynamics import RotorForces, rotor_axial_speeds_m_s, rotor_edgewise_speeds_m_s, state_derivative
+from .edgewise import edgewise_rotor_loads
 from .pitch import Balance
 from .powertrain import Powertrain
 from .wind import air_relative_velocity_m_s
@@ -50,6 +51,7 @@ class Aircraft:
     source: str = ""
     balance: Balance | None = None     # where wing, tail and cruise rotor act (pitch.py); None: M_a = 0
     powertrain: Powertrain | None = None   # motors, inverters, battery (powertrain.py); None: shaft energy
+    rotor_flow: str = "axial"              # "edgewise": rotors also see in-plane flow (edgewise.py)
 
     def with_changes(self, mass_kg=None, lift_rotor_diameter_m=None, cruise_rotor_diameter_m=None):
         """A copy with another mass or rotor diameters (0/None keeps the configured value)."""
@@ -80,8 +82,9 @@ class ModelOutputs:
     rotor_torque_nm: np.ndarray  # (..., 3)
     alpha_rad: np.ndarray
     lift_n: np.ndarray
-    phi_rad: tuple = None        # (lift pair, cruise) station inflow angles, for warm starts
+    phi_rad: tuple = None        # (lift pair, cruise) warm starts: station inflow angles (axial flow), (v, u_θ) (edgewise)
     electrical_power_w: np.ndarray = None   # taken from the battery (powertrain.py); = power_w without one
+    rotor_h_force_n: np.ndarray = None      # (..., 3) in-plane H-forces (edgewise flow), else None
 
 
 def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None, environment=None,
@@ -96,16 +99,30 @@ def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None
     env = environment
     air = None if env is None else air_relative_velocity_m_s(u, w, theta, env.wind_x_m_s, env.wind_h_m_s)
     rho = density_kg_m3(h)
-    vx_front, vx_rear, vx_cruise = rotor_axial_speeds_m_s(*((u, w) if air is None else air))
+    body = (u, w) if air is None else air
+    vx_front, vx_rear, vx_cruise = rotor_axial_speeds_m_s(*body)
+    lift_speeds = np.stack([speeds[..., 0], speeds[..., 1]], -1)
+    lift_rho = rho[..., None] if np.ndim(rho) else rho
+    edgewise = aircraft.rotor_flow == "edgewise"
     # Both lift groups share one geometry: solve them together (one vectorized search).
-    lift = rotor_loads(aircraft.lift_rotor, np.stack([speeds[..., 0], speeds[..., 1]], -1),
-                       np.stack([vx_front, vx_rear], -1), rho[..., None] if np.ndim(rho) else rho,
-                       phi_guess=None if phi_guess is None else phi_guess[0])
-    cruise = rotor_loads(aircraft.cruise_rotor, speeds[..., 2], vx_cruise, rho,
-                         phi_guess=None if phi_guess is None else phi_guess[1])
+    if edgewise:
+        ve_front, ve_rear, ve_cruise = rotor_edgewise_speeds_m_s(*body)
+        lift = edgewise_rotor_loads(aircraft.lift_rotor, lift_speeds, np.stack([vx_front, vx_rear], -1),
+                                    np.stack([ve_front, ve_rear], -1), lift_rho,
+                                    start=None if phi_guess is None else phi_guess[0])
+        cruise = edgewise_rotor_loads(aircraft.cruise_rotor, speeds[..., 2], vx_cruise, ve_cruise, rho,
+                                      start=None if phi_guess is None else phi_guess[1])
+        h = (lift.h_force_n[..., 0], lift.h_force_n[..., 1], cruise.h_force_n)
+    else:
+        lift = rotor_loads(aircraft.lift_rotor, lift_speeds, np.stack([vx_front, vx_rear], -1), lift_rho,
+                           phi_guess=None if phi_guess is None else phi_guess[0])
+        cruise = rotor_loads(aircraft.cruise_rotor, speeds[..., 2], vx_cruise, rho,
+                             phi_guess=None if phi_guess is None else phi_guess[1])
+        h = (0.0, 0.0, 0.0)
     kt, kp = ((1.0, 1.0, 1.0), (1.0, 1.0, 1.0)) if env is None else (env.thrust_factor, env.power_factor)
     forces = RotorForces(kt[0] * lift.thrust_n[..., 0], kt[1] * lift.thrust_n[..., 1], kt[2] * cruise.thrust_n,
-                         kp[0] * lift.power_w[..., 0], kp[1] * lift.power_w[..., 1], kp[2] * cruise.power_w)
+                         kp[0] * lift.power_w[..., 0], kp[1] * lift.power_w[..., 1], kp[2] * cruise.power_w,
+                         kt[0] * h[0], kt[1] * h[1], kt[2] * h[2])
     mass = None if env is None else aircraft.mass_kg * env.mass_factor
     derivative, extras = state_derivative(aircraft, tuple(state[..., i] for i in range(6)), forces, mass_kg=mass,
                                           air_velocity_m_s=air, elevator_rad=elevator_rad)
@@ -116,7 +133,10 @@ def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None
         rotor_thrust_n=np.stack([forces.thrust_front_n, forces.thrust_rear_n, forces.thrust_cruise_n], -1),
         rotor_torque_nm=np.stack([kp[0] * lift.torque_nm[..., 0], kp[1] * lift.torque_nm[..., 1],
                                   kp[2] * cruise.torque_nm], -1),
-        alpha_rad=extras["alpha_rad"], lift_n=extras["lift_n"], phi_rad=(lift.phi_rad, cruise.phi_rad))
+        alpha_rad=extras["alpha_rad"], lift_n=extras["lift_n"],
+        phi_rad=(lift.inflow, cruise.inflow) if edgewise else (lift.phi_rad, cruise.phi_rad),
+        rotor_h_force_n=np.stack(np.broadcast_arrays(*[forces.h_force_front_n, forces.h_force_rear_n,
+                                                      forces.h_force_cruise_n]), -1) if edgewise else None)
 
 
 def hover_trim(aircraft: Aircraft, altitude_m=None):

@@ -18,7 +18,8 @@ ROTOR_GROUPS = ("lift_front", "lift_rear", "cruise")
 
 @dataclass(frozen=True)
 class RotorForces:
-    """Thrust (N) and shaft power (W) of ONE rotor of each group."""
+    """Thrust (N), shaft power (W) and in-plane H-force (N, along the rotor's edgewise stream;
+    0 for rotors in axial flow, edgewise.py) of ONE rotor of each group."""
 
     thrust_front_n: object
     thrust_rear_n: object
@@ -26,6 +27,9 @@ class RotorForces:
     power_front_w: object
     power_rear_w: object
     power_cruise_w: object
+    h_force_front_n: object = 0.0
+    h_force_rear_n: object = 0.0
+    h_force_cruise_n: object = 0.0
 
 
 def rotor_axial_speeds_m_s(u_m_s, w_m_s):
@@ -35,12 +39,22 @@ def rotor_axial_speeds_m_s(u_m_s, w_m_s):
     return -w_m_s, -w_m_s, u_m_s
 
 
+def rotor_edgewise_speeds_m_s(u_m_s, w_m_s):
+    """In-plane (edgewise) air speed seen by the rotors, signed along body x for the lift
+    rotors (u: forward flight) and along body z for the cruise rotor (w: incidence); the
+    stream relative to a rotor runs the other way, and its H-force with it (edgewise.py)."""
+    return u_m_s, u_m_s, w_m_s
+
+
 def propulsive_forces(aircraft, rotors: RotorForces):
-    """Eqs 19–21: F_px = T_cruise; F_pz = −n(T_1 + T_2) (thrust up, along −z body: the paper's
-    eq 20 sign is a typo, its code has the minus); M_p = n(T_1 L_1 − T_2 L_2)."""
+    """Eqs 19–21 with the H-forces: F_px = T_cruise − n(H_1 + H_2); F_pz = −n(T_1 + T_2) − H_c
+    (thrust up, along −z body: the paper's eq 20 sign is a typo, its code has the minus);
+    M_p = n(T_1 L_1 − T_2 L_2) (the lift rotors' hubs at the CG's height: their H-forces have
+    no arm). Each H acts along its rotor's stream, against the edgewise speed of
+    ``rotor_edgewise_speeds_m_s``."""
     n = aircraft.lift_rotors_per_group
-    force_x = rotors.thrust_cruise_n
-    force_z = -n * (rotors.thrust_front_n + rotors.thrust_rear_n)
+    force_x = rotors.thrust_cruise_n - n * (rotors.h_force_front_n + rotors.h_force_rear_n)
+    force_z = -n * (rotors.thrust_front_n + rotors.thrust_rear_n) - rotors.h_force_cruise_n
     moment = n * (rotors.thrust_front_n * aircraft.front_arm_m - rotors.thrust_rear_n * aircraft.rear_arm_m)
     return force_x, force_z, moment
 
@@ -100,7 +114,7 @@ def _balanced(aircraft, balance, u_air, w_air, q, rho, rotors, rotor_moment, ele
     fax, faz, lift, drag, alpha = wing_forces_body_n(aircraft.wing, u_w, w_w, rho, ops)
     moment = (rotor_moment + pitching_moment_nm(balance.wing_position_m, fax, faz)
               + wing_section_moment_nm(balance, aircraft.wing.area_m2, u_w, w_w, rho)
-              + pitching_moment_nm(balance.cruise_rotor_position_m, rotors.thrust_cruise_n, 0.0))
+              + pitching_moment_nm(balance.cruise_rotor_position_m, rotors.thrust_cruise_n, -rotors.h_force_cruise_n))
     extras["tail_lift_n"] = 0.0
     if balance.tail is not None:
         ftx, ftz, tail_lift, tail_alpha = tail_forces_body_n(balance.tail, u_air, w_air, q,

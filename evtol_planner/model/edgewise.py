@@ -23,7 +23,7 @@ In axial flow (V_e = 0) every azimuth is the same, U = u_x, k_x = k_y = 0, and t
 balances are those the Ruh–Hwang residual of ``bem.py`` (eq 14) combines into one: the
 solution is the axial BEM's, which is also where the solve starts (it then takes no step:
 ``test_edgewise.py`` checks 1e-9). Beyond, the annulus unknowns are continued in V_e from
-there by damped Newton steps.
+there by damped Newton steps in the edgewise angle atan(V_e/√(V_x² + (Ω_a R)²)).
 
 Outputs: thrust T = ∫ B/2 ρ c ⟨W² C_x⟩ dr, torque Q = ∫ B/2 ρ c r ⟨W² C_θ⟩ dr, P = QΩ, the
 in-plane H-force H = ∫ B/2 ρ c ⟨W² C_θ sin ψ⟩ dr (positive along the edgewise stream: the
@@ -41,7 +41,7 @@ from .bem import (Rotor, _section_state, aerodynamic_speed_rad_s, inflow_angle_a
 
 AZIMUTH_POINTS = 24          # uniform in ψ: the periodic trapezoid is exact for harmonics below 24
 DREES_MU_MAX = 0.4           # Drees's inflow coefficients are held beyond this advance ratio
-CONTINUATION_STEP_MU = 0.025 # the edgewise speed is reached in steps of this advance ratio
+CONTINUATION_STEP_RAD = 0.025  # the edgewise angle atan(V_e/√(V_x² + (Ω_a R)²)) is reached in these steps
 NEWTON_ITERATIONS = 40       # per continuation step (most take 3–6)
 NEWTON_TOLERANCE = 1e-10     # on the balances, relative to their scale
 INFLOW_MODELS = ("drees", "uniform")
@@ -55,6 +55,7 @@ class EdgewiseLoads:
     h_force_n: np.ndarray                 # in-plane, along the edgewise stream
     induced_velocity_m_s: np.ndarray      # disk-mean v
     converged: np.ndarray                 # every annulus's balances met (to 1e-10 of its scale)
+    inflow: tuple = None                  # (v, u_θ) per station: a warm start for the next solve
 
 
 def azimuths_rad(count=AZIMUTH_POINTS):
@@ -145,11 +146,14 @@ def _newton(v, u_theta, solving, om, vx, ve, rotor, geom, psi, inflow, scale):
 
 
 def edgewise_rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, density_kg_m3,
-                         radius_m=None, azimuth_points=AZIMUTH_POINTS, inflow="drees") -> EdgewiseLoads:
+                         radius_m=None, azimuth_points=AZIMUTH_POINTS, inflow="drees", start=None) -> EdgewiseLoads:
     """Loads of one rotor at rotor speed Ω, axial speed V_x and edgewise speed V_e (the module
     docstring's model); the inputs broadcast against each other. ``inflow``: "drees" (the
     first-harmonic distribution over the disk) or "uniform" (each annulus's v the same at
-    every azimuth: Glauert's momentum theory, annulus by annulus)."""
+    every azimuth: Glauert's momentum theory, annulus by annulus). ``start``: (v, u_θ) per
+    station of a nearby solution (``EdgewiseLoads.inflow``, e.g. the previous time step's),
+    from which Newton starts directly; where it does not converge from there, the solve
+    continues from the axial solution as without it."""
     if inflow not in INFLOW_MODELS:
         raise ValueError(f"field 'inflow' = {inflow!r} must be one of {list(INFLOW_MODELS)}")
     omega, axial, edgewise, rho = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in
@@ -164,11 +168,23 @@ def edgewise_rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_sp
     # in axial flow the axial solution is the answer as it stands (exactly bem.rotor_loads)
     solving = momentum & (ve != 0)
     met = ~solving
-    steps = int(max(1, np.ceil(np.max(np.abs(edgewise) / tip_speed) / CONTINUATION_STEP_MU)))
+    if start is not None and np.any(solving):
+        v0, t0 = (np.broadcast_to(a, np.shape(v)) for a in start)
+        v_w, t_w, met_w = _newton(np.where(solving, v0, v), np.where(solving, t0, u_theta), solving, om, vx, ve,
+                                  rotor, geom, psi, inflow, scale)
+        done = np.all(met_w, axis=-1, keepdims=True)       # a point is warm-solved when all its stations are
+        v, u_theta = np.where(done, v_w, v), np.where(done, t_w, u_theta)
+        solving = solving & ~done
+        met = met | done
     if np.any(solving):
+        # continuation in the edgewise angle, so a stopped rotor's μ → ∞ is a bounded march
+        base = np.hypot(vx, tip_speed[..., None])
+        angle = np.arctan2(ve, base)
+        steps = int(max(1, np.ceil(np.max(np.abs(angle)) / CONTINUATION_STEP_RAD)))
         for k in range(1, steps + 1):
-            v, u_theta, met = _newton(v, u_theta, solving, om, vx, ve * (k / steps), rotor, geom, psi, inflow,
-                                      scale)
+            target = ve if k == steps else base * np.tan(angle * (k / steps))
+            v, u_theta, met_c = _newton(v, u_theta, solving, om, vx, target, rotor, geom, psi, inflow, scale)
+        met = met | met_c
     _, _, (thrust_be, torque_be, h_be) = _balances(v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
     w = geom.weight
     thrust = rho * np.sum(thrust_be * w, axis=-1)
@@ -176,4 +192,4 @@ def edgewise_rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_sp
     induced = np.sum(v * 2.0 * np.pi * geom.r * w, axis=-1) / (np.pi * geom.radius**2)
     return EdgewiseLoads(thrust_n=thrust, torque_nm=torque, power_w=torque * omega,
                          h_force_n=rho * np.sum(h_be * w, axis=-1), induced_velocity_m_s=induced,
-                         converged=np.all(met, axis=-1))
+                         converged=np.all(met, axis=-1), inflow=(v, u_theta))
