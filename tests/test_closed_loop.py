@@ -46,7 +46,8 @@ def test_plans_from_mid_transition_states_converge_and_approach_the_band(planner
     offset = abs(start.get("initial_altitude_offset_m", 0.0))
     tau = sol.time_s / sol.duration_s
     allowed = band + max(0.0, offset - band) * (1 - tau)                          # the funnel
-    assert np.all(np.abs(sol.states[:, 5] - req.altitude_m) <= allowed + 1e-6)
+    # IPOPT relaxes bounds by bound_relax_factor 1e-8 of |bound| (≈ 1e-6 m at h = 103 m)
+    assert np.all(np.abs(sol.states[:, 5] - req.altitude_m) <= allowed + 1e-5)
 
 
 def test_a_replan_starts_at_the_state_and_speeds_it_is_given(planner, default_aircraft):

@@ -11,8 +11,9 @@ wing:
   aspect_ratio: 11.2             # Table 1
   oswald_efficiency: 0.8         # Table 1
   zero_lift_drag_coefficient: 0.0151   # Table 1
-  lift_slope_per_rad: 5.2606     # Helmbold (1942) finite-wing slope 2πA/(2 + √(A² + 4)) at A = 11.2
-                                 # (Table 1 gives the section value 2π; docs/model.md)
+  lift_slope_per_rad: 6.283185307179586  # Table 1, 2π. Helmbold's finite-wing 5.2606 /rad at A = 11.2
+                                 # is measured in benchmarks/model_terms.py; with it the closed loop
+                                 # over ROS overshoots the final speed (docs/status.md, Open)
   incidence_rad: 0.1             # code (aefs)
 rotor_flow: axial                # "edgewise": the numeric model adds in-plane flow and H-forces (model/edgewise.py);
                                  # the planner's maps and the simulator's kernel are axial (docs/model.md)
