@@ -4,6 +4,7 @@ import json
 import math
 import os
 import subprocess
+import re
 import sys
 import time
 from dataclasses import replace
@@ -295,5 +296,7 @@ def test_run_refuses_a_gust_after_the_plans_end():
                            "--gust-start-s", "40"], capture_output=True, text=True, timeout=300)
     print(proc.stdout[-2000:], proc.stderr[-2000:])
     assert proc.returncode == 2
-    assert "field 'gust_start_s' = 40.0 is outside the allowed range [0, 17." in proc.stderr
+    # the range ends at the plan's duration (the 20-interval plan's, 17–20 s on the shipped configs)
+    match = re.search(r"field 'gust_start_s' = 40.0 is outside the allowed range \[0, (\d+\.\d+)", proc.stderr)
+    assert match and 17.0 <= float(match.group(1)) <= 20.0, proc.stderr
     assert "Traceback" not in proc.stderr + proc.stdout
