@@ -33,11 +33,7 @@ def variants():
     shipped = load_aircraft()
 
     def uniform(rotor: Rotor) -> Rotor:
-        r = np.linspace(rotor.hub_radius_m, rotor.radius_m, len(rotor.r_m))
-        f = (r - rotor.hub_radius_m) / (rotor.radius_m - rotor.hub_radius_m)
-        chord = rotor.chord_m[0] + (rotor.chord_m[-1] - rotor.chord_m[0]) * f
-        twist = rotor.twist_rad[0] + (rotor.twist_rad[-1] - rotor.twist_rad[0]) * f
-        return dataclasses.replace(rotor, r_m=r, chord_m=chord, twist_rad=twist, integration="trapezoid")
+        return rotor.with_stations(np.linspace(rotor.hub_radius_m, rotor.radius_m, len(rotor.r_m)), "trapezoid")
 
     a = shipped.wing.aspect_ratio
     helmbold_wing = dataclasses.replace(shipped.wing, lift_slope_per_rad=2 * np.pi * a / (2 + np.sqrt(a * a + 4)))

@@ -8,11 +8,7 @@ from evtol_planner.model.bem import Rotor, cosine_stations, rotor_loads
 
 def _blade(template: Rotor, r, integration):
     """The template's linear chord and twist (root → tip) at stations r."""
-    hub, tip = template.hub_radius_m, template.radius_m
-    f = (np.asarray(r) - hub) / (tip - hub)
-    chord = template.chord_m[0] + (template.chord_m[-1] - template.chord_m[0]) * f
-    twist = template.twist_rad[0] + (template.twist_rad[-1] - template.twist_rad[0]) * f
-    return Rotor(template.blades, tip, hub, r, chord, twist, template.airfoil, integration=integration)
+    return template.with_stations(r, integration)
 
 
 def _hover(rotor, omega=100.0, axial_speed_m_s=0.0):

@@ -95,6 +95,14 @@ class Rotor:
                 weights = 0.5 * (nodes[2:] - nodes[:-2])
         return r / self.radius_m, self.chord_m[idx], self.twist_rad[idx], weights / self.radius_m
 
+    def with_stations(self, r_m, integration: str | None = None) -> "Rotor":
+        """The same blade at other stations ``r_m`` (within the given ones' span): chord and twist
+        linear between the given stations, so a linear blade stays exactly linear."""
+        r = np.asarray(r_m, dtype=float)
+        return Rotor(self.blades, self.radius_m, self.hub_radius_m, r, np.interp(r, self.r_m, self.chord_m),
+                     np.interp(r, self.r_m, self.twist_rad), self.airfoil, self.tip_loss, self.hub_loss,
+                     self.integration if integration is None else integration)
+
     def with_radius(self, radius_m: float) -> "Rotor":
         """The same blade scaled radially to a new tip radius (chord and twist kept)."""
         s = radius_m / self.radius_m
