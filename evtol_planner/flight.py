@@ -84,7 +84,7 @@ def fly(cache, request, solution, disturbance=None, config: GuidanceConfig = Gui
             break
         x = sim.sim.state.copy()
         if pending is not None and t + 1e-9 >= pending[0]:
-            guidance.accept(pending[1], pending[2])
+            guidance.accept(pending[1], pending[2], now_s=t)
             if on_replan is not None:
                 on_replan(pending[1], guidance)
             pending = None

@@ -3,7 +3,8 @@
 ``open_loop`` streams the plan's splines. ``closed_loop`` does two things on the flown state:
 
 - **Re-plans** at ``replan_rate_hz`` on the plan's time axis. Each re-plan starts from the
-  latest flown state and from the rotor speeds commanded at that instant. It covers the rest
+  latest flown state, with free first rotor speeds; the stream fades from the replaced plan's
+  speeds into the new plan's over BLEND_S, so it has no jump. It covers the rest
   of the transition to the same terminal conditions: shrinking horizon, free final time. It is
   warm-started from the previous plan (primal-dual once a re-plan exists on the re-plan grid),
   and it is limited to ipopt.REPLAN_MAX_ITERATIONS iterations. One that fails, or does not
@@ -39,6 +40,7 @@ EXECUTION_MODES = ("open_loop", "closed_loop")
 REPLAN_INTERVALS = 10               # the re-plan grid (the nominal plan keeps its 60 intervals): the coarsest a request allows
 MAX_CORRECTION_RAD_S = 60.0        # the tracking law moves a rotor at most this far from the plan's speed
 REPLAN_MIN_REMAINING_S = 2.5        # no re-plan of a horizon this short: the last plan is flown out
+BLEND_S = 0.3                       # a re-plan's speeds take over from the previous plan's over this long
 
 
 @dataclass(frozen=True)
@@ -83,6 +85,10 @@ class Reference:
     schedule: ControlSchedule
     energy_j: float
     solution: object = None     # the ocp Solution, for warm starts
+    blend: tuple = None         # (previous Reference, from_s): its speeds fade into these over BLEND_S
+
+    def _own_speeds(self, t_s):
+        return self.schedule(t_s - self.start_s)
 
     @classmethod
     def from_solution(cls, solution, start_s: float = 0.0, elevator_limit: float = np.inf) -> "Reference":
@@ -97,7 +103,17 @@ class Reference:
         return self.start_s + self.duration_s
 
     def speeds(self, t_s: float) -> np.ndarray:
-        return self.schedule(t_s - self.start_s)
+        """The plan's rotor speeds at ``t_s``; for BLEND_S after a re-plan took over, faded
+        linearly from the speeds of the plan it replaced (the stream has no jump)."""
+        own = self._own_speeds(t_s)
+        if self.blend is None:
+            return own
+        previous, from_s = self.blend
+        weight = np.clip(1.0 - (np.asarray(t_s, dtype=float) - from_s) / BLEND_S, 0.0, 1.0)
+        if not np.any(weight):
+            return own
+        return own + np.reshape(weight, np.shape(weight) + (1,) * (np.ndim(own) - np.ndim(weight))) * (
+            previous.speeds(t_s) - own)
 
     def elevator_rad(self, t_s):
         return self.schedule.elevator_rad(np.asarray(t_s, dtype=float) - self.start_s)
@@ -270,18 +286,19 @@ class Guidance:
             return True
         return False
 
-    def replan_request(self, state, speeds, elevator_rad=None) -> PlanRequest:
-        """The re-plan's request: the same target, from ``state``, ``speeds`` and (with a
-        tail) ``elevator_rad``."""
+    def replan_request(self, state, elevator_rad=None) -> PlanRequest:
+        """The re-plan's request: the same target, from ``state`` and (with a tail)
+        ``elevator_rad``. Its first rotor speeds are free: the flown state may need other
+        thrust than the plan's there (pinned to the plan's, 7 of 33 failed re-plans under the
+        5 m/s gust were infeasible), and the stream fades into them (Reference.speeds)."""
         from .request import INITIAL_STATE_RANGES, resolve_request
         x = np.asarray(state, dtype=float)
         values = {"initial_u_m_s": x[0], "initial_w_m_s": x[1], "initial_theta_rad": x[2], "initial_q_rad_s": x[3],
                   "initial_altitude_offset_m": x[5] - self.request.altitude_m}
         values = {k: float(np.clip(v, *INITIAL_STATE_RANGES[k])) for k, v in values.items()}
         values["initial_u_m_s"] = max(values["initial_u_m_s"], 1e-3)     # not the hover-trim default
-        speeds = tuple(float(np.clip(v, 0.0, 400.0)) for v in speeds)
         return resolve_request(replace(self.request, intervals=self.config.replan_intervals, transcription="collocation",
-                                       initial_rotor_speeds_rad_s=speeds, initial_elevator_rad=elevator_rad,
+                                       initial_elevator_rad=elevator_rad,
                                        **values), self.aircraft)
 
     def replan(self, t_s: float, state, should_stop=None, max_iterations=None, solver=None) -> tuple:
@@ -293,7 +310,7 @@ class Guidance:
         t0 = time.perf_counter()
         try:
             elevator = float(self.reference.elevator_rad(t_s)) if tail_of(self.aircraft) is not None else None
-            req = self.replan_request(state, self.reference.speeds(t_s), elevator)
+            req = self.replan_request(state, elevator)
             args = (req, self.reference.solution, t_s - self.reference.start_s, self._multipliers, max_iterations)
             status, ok, iterations, sol = (solver(*args) if solver is not None
                                            else solve_replan(self.cache, *args, should_stop=should_stop))
@@ -316,7 +333,11 @@ class Guidance:
         self.replans.append(record)
         if solution is None:
             return False
+        previous = self.reference
         self.reference = Reference.from_solution(solution, record.time_s, elevator_limit_rad(self.aircraft))
+        if previous.blend is not None and self.reference.start_s >= previous.blend[1] + BLEND_S:
+            previous = replace(previous, blend=None)           # its own fade is over: no chain
+        self.reference.blend = (previous, record.time_s if now_s is None else now_s)
         self.references.append(self.reference)
         self._multipliers = solution.multipliers
         return True

@@ -41,10 +41,8 @@ class PlanRequest:
     initial_theta_rad: float = 0.0
     initial_q_rad_s: float = 0.0
     initial_altitude_offset_m: float = 0.0
-    # the rotor speeds the plan starts from (front, rear, cruise; empty: free), so that a
-    # re-plan continues the stream without a jump
-    initial_rotor_speeds_rad_s: tuple = ()
-    # the elevator the plan starts from (None: free), for the same reason (an aircraft with a tail)
+    # the elevator the plan starts from (None: free), so that a re-plan continues the stream
+    # without a jump (an aircraft with a tail)
     initial_elevator_rad: float | None = None
 
     @property
@@ -71,7 +69,6 @@ INITIAL_STATE_RANGES = {
     "initial_q_rad_s": (-1.0, 1.0),
     "initial_altitude_offset_m": (-20.0, 20.0),
 }
-ROTOR_SPEED_RANGE_RAD_S = (0.0, 400.0)
 
 
 def initial_state(request: PlanRequest, aircraft):
@@ -115,11 +112,6 @@ def resolve_request(request: PlanRequest, aircraft) -> PlanRequest:
                 or not lo <= value <= hi:
             raise RequestError(name, value, f"[{lo}, {hi}]")
         values[name] = float(value)
-    speeds = tuple(request.initial_rotor_speeds_rad_s or ())
-    lo, hi = ROTOR_SPEED_RANGE_RAD_S
-    if speeds and (len(speeds) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi
-                                               for v in speeds)):
-        raise RequestError("initial_rotor_speeds_rad_s", speeds, f"empty or 3 values in [{lo}, {hi}]")
     elevator = request.initial_elevator_rad
     limit = elevator_limit_rad(aircraft)
     if elevator is not None and (isinstance(elevator, bool) or not isinstance(elevator, (int, float))
@@ -127,12 +119,11 @@ def resolve_request(request: PlanRequest, aircraft) -> PlanRequest:
         raise RequestError("initial_elevator_rad", elevator, f"None or [{-limit}, {limit}]"
                            + ("" if limit else f" ('{aircraft.name}' has no tail)"))
     check_transcription(transcription, aircraft)
-    if transcription == "paper" and (speeds or any(values[n] for n in INITIAL_STATE_RANGES)):
+    if transcription == "paper" and any(values[n] for n in INITIAL_STATE_RANGES):
         raise RequestError("transcription", transcription, "'collocation' or 'trapezoidal' when planning from a "
                            "state other than hover (the paper's march starts from hover)")
     return PlanRequest(
         **{n: values[n] for n in INITIAL_STATE_RANGES},
-        initial_rotor_speeds_rad_s=tuple(float(v) for v in speeds),
         initial_elevator_rad=None if elevator is None else float(elevator),
         final_speed_m_s=values["final_speed_m_s"] or aircraft.mission.final_speed_m_s,
         altitude_m=values["altitude_m"] or aircraft.mission.altitude_m,

@@ -51,19 +51,28 @@ def test_plans_from_mid_transition_states_converge_and_approach_the_band(planner
     assert np.all(np.abs(sol.states[:, 5] - req.altitude_m) <= allowed + 1e-5)
 
 
-def test_a_replan_starts_at_the_state_and_speeds_it_is_given(planner, default_aircraft):
-    from evtol_planner.guidance import Guidance, GuidanceConfig
+def test_a_replan_starts_at_the_state_it_is_given_and_the_stream_fades_into_it(planner, default_aircraft):
+    """The re-plan's first state is the flown one; its first rotor speeds are free, so the
+    stream fades from the replaced plan's speeds (at the instant the re-plan takes over, now_s)
+    into the re-plan's over BLEND_S: no jump, then the re-plan's own."""
+    from evtol_planner.guidance import BLEND_S, Guidance, GuidanceConfig
     cache, req, sol = planner
     g = Guidance(cache, req, sol, GuidanceConfig(mode="closed_loop"))
-    t = 4.0
+    t, now = 4.0, 4.1
     x = g.reference.state(t) + np.array([0.3, 0.2, 0.0, 0.0, 0.0, 0.1])
     record, new = g.replan(t, x)
     assert record.success, record.status
     assert np.allclose(new.states[0][[0, 1, 2, 3, 5]], x[[0, 1, 2, 3, 5]], atol=1e-6)
-    assert np.allclose(new.rotor_speed_rad_s[0], g.reference.speeds(t), atol=1e-6)   # no jump
     # the rest of the transition (free final time: the perturbed start moves T, measured +1.2 s)
     assert new.duration_s == pytest.approx(sol.duration_s - t, abs=2.0)
-    assert g.accept(record, new) and g.reference.start_s == t
+    old = g.reference
+    assert g.accept(record, new, now_s=now) and g.reference.start_s == t
+    own = lambda s: np.asarray(g.reference.schedule(s - t))
+    assert np.allclose(g.reference.speeds(now), old.speeds(now), atol=1e-9)             # no jump
+    half = now + 0.5 * BLEND_S
+    assert np.allclose(g.reference.speeds(half), 0.5 * (old.speeds(half) + own(half)), atol=1e-9)
+    assert np.allclose(g.reference.speeds(now + BLEND_S + 0.01), own(now + BLEND_S + 0.01), atol=1e-12)
+    assert np.max(np.abs(own(now) - old.speeds(now))) > 1e-3        # the re-plan's own speeds differ there
 
 
 def test_tracking_law_signs_by_hand(planner, default_aircraft):
@@ -125,8 +134,7 @@ def test_bad_guidance_settings_name_the_field(fields, name):
 @pytest.mark.parametrize("fields, name", [({"initial_u_m_s": -3.0}, "initial_u_m_s"),
                                           ({"initial_altitude_offset_m": math.inf}, "initial_altitude_offset_m"),
                                           ({"initial_theta_rad": 2.0}, "initial_theta_rad"),
-                                          ({"initial_u_m_s": 10.0, "transcription": "paper"}, "transcription"),
-                                          ({"initial_rotor_speeds_rad_s": (1.0, 2.0)}, "initial_rotor_speeds_rad_s")])
+                                          ({"initial_u_m_s": 10.0, "transcription": "paper"}, "transcription")])
 def test_bad_initial_states_name_the_field(fields, name, default_aircraft):
     from evtol_planner.request import PlanRequest, RequestError, resolve_request
     with pytest.raises(RequestError, match=f"'{name}'"):

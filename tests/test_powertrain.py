@@ -20,13 +20,21 @@ def test_powertrain_by_hand():
     assert current == pytest.approx(651.531, abs=1e-3)
     assert battery_power_w(PACK, 465_500.0) == pytest.approx(521_225.0, abs=1.0)
     # invariants: the terminal equation holds, losses are positive and grow with power
-    p = np.linspace(0.0, 0.99 * PACK.max_bus_power_w, 50)
+    p = np.linspace(0.0, 0.75 * PACK.max_bus_power_w, 50)
     i = battery_current_a(PACK, p)
     np.testing.assert_allclose(800 * i - 0.05 * i**2, p, rtol=1e-9, atol=1e-6)
     loss_share = np.diff(800 * i - p) / np.diff(p)
     assert np.all(loss_share > 0) and np.all(np.diff(loss_share) > 0)
-    # beyond V²/(4R) the current is held at V/(2R)
-    assert battery_current_a(PACK, 2 * PACK.max_bus_power_w) == pytest.approx(800 / (2 * 0.05))
+    # beyond ¾·V²/(4R) = 2.4 MW the tangent there: I = V/(4R) + (2/V)(P − 2.4 MW), finite and
+    # continuous in value and slope; at 2·V²/(4R) = 6.4 MW: 4000 + 0.0025·4e6 = 14000 A
+    knee = 0.75 * PACK.max_bus_power_w
+    assert knee == pytest.approx(2.4e6)
+    assert battery_current_a(PACK, knee) == pytest.approx(800 / (4 * 0.05), rel=1e-12)
+    assert battery_current_a(PACK, 2 * PACK.max_bus_power_w) == pytest.approx(14_000.0, rel=1e-12)
+    h = 1e-3 * knee
+    below = (battery_current_a(PACK, knee) - battery_current_a(PACK, knee - h)) / h
+    above = (battery_current_a(PACK, knee + h) - battery_current_a(PACK, knee)) / h
+    assert below == pytest.approx(2 / 800, rel=2e-3) and above == pytest.approx(2 / 800, rel=1e-9)
 
 
 def test_a_bad_powertrain_names_the_field(default_aircraft):

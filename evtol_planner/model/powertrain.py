@@ -6,7 +6,8 @@
 
 A battery of open-circuit voltage V_oc and internal resistance R (the Rint equivalent circuit)
 delivers at most V_oc²/(4R) to its terminals; the root above is the branch with the smaller
-current, the one a pack is run on. The energy the plan minimizes with a powertrain is
+current, the one a pack is run on (continued on its tangent beyond ¾ of that maximum,
+``battery_current_a``). The energy the plan minimizes with a powertrain is
 ∫ P_battery dt, the chemical energy taken from the pack. Efficiencies are constants; a
 negative shaft power (a windmilling rotor) is returned at the same efficiencies (regeneration
 at η, not modelled separately: the transitions here draw power at every instant).
@@ -16,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .backend import NUMPY
+
+KNEE_FRACTION = 0.75      # of V_oc²/(4R): where the current's root gives way to its tangent
 
 
 @dataclass(frozen=True)
@@ -39,12 +42,17 @@ def bus_power_w(powertrain: Powertrain, shaft_power_w):
 
 def battery_current_a(powertrain: Powertrain, bus_power_w, ops=NUMPY):
     """I = (V_oc − √(V_oc² − 4R P_bus))/(2R), written as 2P_bus/(V_oc + √(V_oc² − 4R P_bus)) (the
-    same root, without the cancellation at small P_bus). Beyond V_oc²/(4R) the power is held
-    there (the current at the pack's maximum power, V_oc/(2R)), so the value stays finite
-    while an optimizer's iterate passes that far."""
+    same root, without the cancellation at small P_bus), up to the knee P_k = ¾·V_oc²/(4R).
+    Beyond the knee it continues on its tangent, I = V_oc/(4R) + (2/V_oc)(P_bus − P_k) (at P_k
+    the root is V_oc/(4R) and dI/dP = 1/√(V_oc² − 4R P_k) = 2/V_oc), so I and dI/dP stay finite
+    and continuous for every power an optimizer's iterate may pass through; the exact root's
+    slope is infinite at V_oc²/(4R). A plan that ends beyond the knee runs the pack past ¾ of
+    its maximum power, where the tangent underestimates the loss."""
     v, r = powertrain.battery_voltage_v, powertrain.battery_resistance_ohm
-    power = ops.fmin(bus_power_w, powertrain.max_bus_power_w)
-    return 2.0 * power / (v + ops.sqrt(v * v - 4.0 * r * power))
+    knee = KNEE_FRACTION * powertrain.max_bus_power_w
+    power = ops.fmin(bus_power_w, knee)
+    exact = 2.0 * power / (v + ops.sqrt(v * v - 4.0 * r * power))
+    return exact + (2.0 / v) * ops.fmax(bus_power_w - knee, 0.0)
 
 
 def battery_power_w(powertrain: Powertrain, shaft_power_w, ops=NUMPY):

@@ -25,7 +25,6 @@ from .layout import Layout
 DURATION_BOUNDS_S = (2.0, 60.0)
 CONTROL_MIN_RAD_S = -100.0
 ELEVATOR_KNOT_FACTOR = 2.0     # elevator control points within ±2 δ_max; the elevator at the points within ±δ_max
-REPLAN_BAND_MARGIN_M = 0.0     # spline control points may be negative; the speeds at the points may not
 
 
 @dataclass(frozen=True)
@@ -83,12 +82,9 @@ def pitch_bounds_rad(aircraft):
 def altitude_band_m(aircraft, request, fractions=None):
     """(lower, upper) of h: the band about the target altitude; from a start outside it, a
     funnel from the start's offset that narrows linearly to the band at the end (τ = 1), so
-    the band is approached, not imposed. A re-plan (a request with initial rotor speeds) keeps
-    REPLAN_BAND_MARGIN_M beyond its start's offset: a flown state inside the band may be
-    heading out of it faster than the pinned first speeds can stop in the model."""
+    the band is approached, not imposed."""
     band = aircraft.mission.altitude_band_m
-    margin = REPLAN_BAND_MARGIN_M if request.initial_rotor_speeds_rad_s else 0.0
-    excess = max(0.0, abs(request.initial_altitude_offset_m) + margin - band)
+    excess = max(0.0, abs(request.initial_altitude_offset_m) - band)
     width = band if fractions is None else band + excess * (1.0 - np.asarray(fractions))
     return request.altitude_m - width, request.altitude_m + width
 
@@ -121,9 +117,6 @@ def variable_bounds(layout: Layout, aircraft, request, fractions=None):
             lo[layout.index("elevator", 0, 0)] = hi[layout.index("elevator", 0, 0)] = request.initial_elevator_rad
     last = layout.points - 1
     hi[layout.index("rotor_speeds", np.arange(2), last)] = 0.0                   # Ω_lift,f = 0
-    if request.initial_rotor_speeds_rad_s:                                       # a re-plan: no jump
-        first_speeds = layout.index("rotor_speeds", np.arange(3), 0)
-        lo[first_speeds] = hi[first_speeds] = request.initial_rotor_speeds_rad_s
     if layout.state_points:
         k, final = np.arange(layout.state_points), layout.state_points - 1
         theta, h = layout.index("states", 2, k), layout.index("states", 5, k)
