@@ -1,4 +1,6 @@
 """BEM against CCBlade.jl's exact propeller case, momentum theory and the shipped rotors."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -143,6 +145,26 @@ def test_bracketed_solve_zeroes_residual(default_aircraft):
         small = np.abs(res) < 1e-6 * (omega * rotor.radius_m + abs(vx) + 1)
         crossing = np.sign(inflow_residual(phi - 1e-9, *args)) * np.sign(inflow_residual(phi + 1e-9, *args)) <= 0
         assert np.all(small | crossing)
+
+
+@pytest.mark.parametrize("which", ["lift", "cruise"])
+def test_every_station_lands_on_its_root_to_the_tolerance(which, default_aircraft, paper_aircraft):
+    """Over Ω 5–250 rad/s × V_x −5…50 m/s on three aircraft, every station with a root has, at the
+    solved φ, a residual within the bracket tolerance (1e-11 rad) times R's slope: |R| ≤ 1e-10 (Ωr + |V_x|
+    + 1) (measured ≤ 3e-11). A station whose residual reached zero while others iterated on must
+    stay there: a bisection step from an exact root loses the bracket (measured 6e-9 when it did)."""
+    from evtol_planner.config import load_aircraft
+    from evtol_planner.model.bem import inflow_angle_and_momentum, inflow_residual, station_geometry
+    guam = load_aircraft(Path(__file__).parents[1] / "evtol_planner" / "configs" / "lift_plus_cruise_guam.yaml")
+    omega, vx = (g.ravel() for g in np.meshgrid(np.linspace(5.0, 250.0, 25), np.linspace(-5.0, 50.0, 23)))
+    for ac in (default_aircraft, paper_aircraft, guam):
+        rotor = ac.lift_rotor if which == "lift" else ac.cruise_rotor
+        geom = station_geometry(rotor)
+        phi, exists = inflow_angle_and_momentum(omega, vx, rotor, geom)
+        res = inflow_residual(phi, omega[:, None], vx[:, None], rotor, geom)
+        scale = omega[:, None] * geom.r + np.abs(vx[:, None]) + 1.0
+        assert np.mean(exists) > 0.99                  # no root: a slow rotor in descent (stalled plates)
+        assert np.max(np.abs(np.where(exists, res, 0.0)) / scale) <= 1e-10, ac.name
 
 
 def _apc_10x5(resample_stations=None):

@@ -56,7 +56,7 @@ def test_run_survives_a_killed_node_and_reports_it(victim, when, tmp_path):
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     config = Path(__file__).parents[1] / "evtol_planner" / "configs" / "lift_plus_cruise_paper_code.yaml"
     proc = subprocess.Popen([str(BIN / "evtol-planner"), "run", "--config", str(config), "--intervals", "20",
-                             "--fly-seconds", "5", "--record", str(tmp_path), "--name", "faults"],
+                             "--fly-seconds", "8", "--record", str(tmp_path), "--name", "faults"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
     try:

@@ -335,8 +335,11 @@ def inflow_angle_and_momentum(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: 
     phi = 0.5 * (a + b)
     width_ref = np.abs(b - a)
     # converged where the bracket is below tolerance or R is zero to rounding (regula falsi
-    # approaches from one side, so the residual test usually ends the search first)
+    # approaches from one side, so the residual test usually ends the search first); a station
+    # that has converged is held there while the others go on (iterating on from an exact root,
+    # fc = 0, a bisection step would leave it, and the bracket would lose the root)
     done_scale = 1e-14 * (np.abs(omega) * np.abs(geom.r) + np.abs(vx) + 1.0)
+    done = np.zeros(shape, dtype=bool)
     for iteration in range(max_iterations):
         denom = fb - fa
         secant = b - fb * (b - a) / np.where(denom == 0.0, 1.0, denom)
@@ -351,9 +354,11 @@ def inflow_angle_and_momentum(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: 
         # Illinois: keep the bracket; halve the stale end's value when it is retained.
         a_new = np.where(opposite, b, a)
         fa_new = np.where(opposite, fb, 0.5 * fa)
-        a, fa, b, fb = a_new, fa_new, c, fc
-        phi = c
-        if np.all((np.abs(b - a) < tolerance_rad) | (np.abs(fc) <= done_scale)):
+        a, fa = np.where(done, a, a_new), np.where(done, fa, fa_new)
+        b, fb = np.where(done, b, c), np.where(done, fb, fc)
+        phi = np.where(done, phi, c)
+        done = done | (np.abs(b - a) < tolerance_rad) | (np.abs(fb) <= done_scale)
+        if np.all(done):
             break
     # Safety net: any station whose φ is not at a sign change of R is re-solved by plain
     # bisection on its full bracket (guaranteed; rarely needed, so cheap on average).
