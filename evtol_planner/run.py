@@ -18,6 +18,7 @@ from . import names
 from .config import DEFAULT_CONFIG
 
 BIN = Path(sys.executable).parent
+STALL_S = 10.0          # wall seconds without progress of the sim's plan time that end a flight early
 
 
 def ros_environment():
@@ -184,7 +185,7 @@ def _fly(args, children, record_dir, disturbance, namespace="/") -> int:
     from evtol_msgs.action import PlanTransition
     from evtol_msgs.msg import AircraftState, TransitionPlan
 
-    from .run_summary import print_summary, summarize, write_summary_json
+    from .run_summary import plan_in_force, print_summary, summarize, write_summary_json
 
     rclpy.init()
     node = Node("run_client", namespace=namespace)
@@ -286,19 +287,27 @@ def _fly(args, children, record_dir, disturbance, namespace="/") -> int:
         if late:
             print(f"[run] error: {late}", file=sys.stderr)
             return 2
-        end_s = max([p.start_time_s + p.duration_s for p in plans if p.success] + [plan.duration_s])
+        in_force = plan_in_force(plan, plans)
+        end_s = in_force.start_time_s + in_force.duration_s
         fly_s = end_s if args.fly_seconds <= 0 else min(args.fly_seconds, end_s)
         flown_to = lambda: max([s.plan_time_s for s in states] + [-1.0])
-        # open loop: the plan's time in wall time and 2 s more (a restarted sim flies on in
-        # it); closed loop: the goal ended with the flight, so only the last states
-        wall_s = max(0.0, fly_s - max(flown_to(), 0.0)) / args.real_time_factor + 2.0
         if not closed:
             print(f"[run] flying {fly_s:.1f} s of plan time ...", flush=True)
         flying[0] = True
-        deadline = time.monotonic() + wall_s
-        while time.monotonic() < deadline and not (closed and flown_to() >= fly_s):
+        # until the sim's states reach the end: at the sim's pace, not the wall clock's (a sim
+        # slowed by a loaded machine, or restarted, flies on), but no longer than STALL_S of
+        # wall time without progress
+        progress = (flown_to(), time.monotonic())
+        while flown_to() < fly_s:
             rclpy.spin_once(node, timeout_sec=0.1)
             supervise()
+            now = time.monotonic()
+            if flown_to() > progress[0]:
+                progress = (flown_to(), now)
+            elif now - progress[1] > STALL_S:
+                print(f"[run] the sim's plan time stayed at {max(progress[0], 0.0):.2f} s for {STALL_S:.0f} s: "
+                      "summarizing what was flown", flush=True)
+                break
         # the summary covers the flight up to the first fault during it (a restarted sim
         # starts over from hover; a restarted planner no longer streams this plan)
         cut = min([i for _, i, in_flight in faults if in_flight], default=len(states))

@@ -10,14 +10,20 @@ from .io import atomic_write_text
 from .model.dynamics import horizontal_speed_m_s as _horizontal_speed
 
 
+def plan_in_force(plan, plans):
+    """The plan in force at the end of a flight: the last successful re-plan to take over (the
+    latest start time) among ``plans``, else the goal's ``plan``. Its end is the plan's end,
+    where the flown final speed is taken; after it the sim holds the final setpoint."""
+    return max([p for p in plans if p.success] or [plan], key=lambda p: p.start_time_s)
+
+
 def summarize(plan, plans, flown, fly_s, replans, faults, closed_loop) -> dict:
     """``plan``: the goal's result plan (TransitionPlan); ``plans``: every plan published (the
     re-plans among them); ``flown``: AircraftState messages on the plan's time axis up to
     ``fly_s``; ``replans``: (latency, status) per re-plan from the action feedback."""
     t_plan = np.array(plan.time_s)
     final = flown[-1]
-    in_force = [p for p in plans if p.success] or [plan]
-    last = max(in_force, key=lambda p: p.start_time_s)
+    last = plan_in_force(plan, plans)
     planned_final = _horizontal_speed(last.u_m_s[-1], last.w_m_s[-1], last.theta_rad[-1])
     target_altitude_m = plan.h_m[0]
     h = np.array([s.h_m for s in flown])

@@ -308,3 +308,21 @@ def test_run_refuses_a_gust_after_the_plans_end():
     match = re.search(r"field 'gust_start_s' = 40.0 is outside the allowed range \[0, (\d+\.\d+)", proc.stderr)
     assert match and 17.0 <= float(match.group(1)) <= 20.0, proc.stderr
     assert "Traceback" not in proc.stderr + proc.stdout
+
+
+def test_the_plans_end_is_that_of_the_plan_in_force():
+    """The run takes the flown final speed at the end of the last re-plan that took over, not
+    at the latest end of any plan: a re-plan that shortens the transition (from 19.23 s to
+    10 + 8.66 s here) ends it there, and after it the sim holds the final setpoint (over those
+    0.57 s the held setpoint flew the gust run 1.06 m/s past its target). A failed re-plan
+    never is the plan in force, and with no re-plan it is the goal's plan."""
+    from types import SimpleNamespace as Plan
+
+    from evtol_planner.run_summary import plan_in_force
+    first = Plan(success=True, start_time_s=0.0, duration_s=19.23)
+    early = Plan(success=True, start_time_s=4.0, duration_s=15.5)
+    last = Plan(success=True, start_time_s=10.0, duration_s=8.66)
+    failed = Plan(success=False, start_time_s=12.0, duration_s=9.0)
+    assert plan_in_force(first, [first, early, last, failed]) is last
+    assert plan_in_force(first, [last, first, early]) is last                 # in any order of arrival
+    assert plan_in_force(first, []) is first and plan_in_force(first, [failed]) is first
