@@ -40,7 +40,7 @@ EXECUTION_MODES = ("open_loop", "closed_loop")
 REPLAN_INTERVALS = 10               # the re-plan grid (the nominal plan keeps its 60 intervals): the coarsest a request allows
 MAX_CORRECTION_RAD_S = 60.0        # the tracking law moves a rotor at most this far from the plan's speed
 REPLAN_MIN_REMAINING_S = 2.5        # no re-plan of a horizon this short: the last plan is flown out
-BLEND_S = 0.3                       # a re-plan's speeds take over from the previous plan's over this long
+BLEND_S = 0.6                       # a re-plan's speeds take over from the previous plan's over this long
 
 
 @dataclass(frozen=True)
