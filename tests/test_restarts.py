@@ -55,8 +55,11 @@ def test_run_survives_a_killed_node_and_reports_it(victim, when, tmp_path):
     from 1 s after the restart on are those of the setpoints it is sent."""
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     config = Path(__file__).parents[1] / "evtol_planner" / "configs" / "lift_plus_cruise_paper_code.yaml"
+    # the run ends when the sim's states reach --fly-seconds of plan time: a restarted sim picks
+    # the stream up where it is (2 s ahead of the flight, open loop), so it flies the whole plan
+    fly_s = "0" if victim == "evtol-sim-node" else "5"
     proc = subprocess.Popen([str(BIN / "evtol-planner"), "run", "--config", str(config), "--intervals", "20",
-                             "--fly-seconds", "8", "--record", str(tmp_path), "--name", "faults"],
+                             "--fly-seconds", fly_s, "--record", str(tmp_path), "--name", "faults"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
     try:
