@@ -152,7 +152,8 @@ def test_every_station_lands_on_its_root_to_the_tolerance(which, default_aircraf
     """Over Ω 5–250 rad/s × V_x −5…50 m/s on three aircraft, every station with a root has, at the
     solved φ, a residual within the bracket tolerance (1e-11 rad) times R's slope: |R| ≤ 1e-10 (Ωr + |V_x|
     + 1) (measured ≤ 3e-11). A station whose residual reached zero while others iterated on must
-    stay there: a bisection step from an exact root loses the bracket (measured 6e-9 when it did)."""
+    stay there: a bisection step from an exact root loses the bracket (letting it iterate on, the
+    solve ends up to 6e-9 off)."""
     from evtol_planner.config import load_aircraft
     from evtol_planner.model.bem import inflow_angle_and_momentum, inflow_residual, station_geometry
     guam = load_aircraft(Path(__file__).parents[1] / "evtol_planner" / "configs" / "lift_plus_cruise_guam.yaml")
