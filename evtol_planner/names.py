@@ -20,6 +20,7 @@ SIM_DISTURBANCE = "sim/disturbance"          # latched
 SIM_RESET = "sim/reset"
 SIM_SET_DISTURBANCE = "sim/set_disturbance"
 DIAGNOSTICS = "/diagnostics"
+RECORDER_NODE = "recorder"                   # the recorder's node name (its subscriptions are not a sim's)
 CLOCK = "/clock"                             # the sim's rosgraph_msgs/Clock (remapped per aircraft by run)
 # frames after REP-103/105: the local origin, and the body in FLU axes (AircraftState keeps the
 # paper's body axes x forward, z down for u, w, q: frame BODY_FRD_FRAME)

@@ -44,6 +44,7 @@ STREAM_LEAD_S = 0.07       # the stream's lead on the sim, in wall seconds (its 
 OPEN_LOOP_LEAD_S = 2.0    # the same, for a stream of the plan's setpoints alone
 STREAM_BURST_MAX = 200     # setpoints per stream tick at most (a fast sim's clock: several per tick)
 CLOCK_RATE_WINDOW_S = 0.5  # the sim's clock rate is measured over this much wall time
+CLOCK_WAIT_S = 5.0         # with use_sim_time, how long a plan waits for the first /clock before it is stamped
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -78,6 +79,7 @@ class PlannerNode(Node):
         self.latest_plan = None
         self.latest_solution = None    # (request, Solution) of the latest plan, for planner/execute
         self.execution = None          # (Guidance, wall start) while a plan is streamed
+        self._waiting_for_sim = False  # a plan to stream, and no sim matched to the stream yet
         self.latest_state, self.latest_state_wall = None, 0.0     # the latest sim/state and when it arrived
         self.clock_samples = deque()   # (wall, sim clock) of sim/state stamps, the last CLOCK_RATE_WINDOW_S
         self._sim_rate = None
@@ -109,7 +111,7 @@ class PlannerNode(Node):
         if execution is None:
             if self.diagnostics.level("execution") == OK:
                 self.diagnostics.set("execution", OK, "idle", publish=False)
-        else:
+        elif not self._waiting_for_sim:           # (while waiting, its WARN stands)
             guidance = execution[0]
             summary = guidance.summary()
             values = {"plan_time_s": f"{self._stream_t:.2f}", "end_s": f"{guidance.end_s:.2f}",
@@ -202,6 +204,7 @@ class PlannerNode(Node):
             self.diagnostics.set("solver", WARN, f"no feasible plan: IPOPT status {status}", values)
             return False, f"no feasible plan: IPOPT status {status}", plan
         self.diagnostics.set("solver", OK, f"{status}: E = {plan['energy_j'] / 1e6:.3f} MJ", values)
+        self._wait_for_sim_clock(CLOCK_WAIT_S)
         self.latest_plan = plan
         self.latest_solution = (req, solution)
         self.plan_pub.publish(plan_to_msg(plan, self.get_clock().now().to_msg()))
@@ -209,6 +212,15 @@ class PlannerNode(Node):
             self.start_execution(Guidance(self.cache, req, solution, config))
         return True, (f"{status}: E = {plan['energy_j'] / 1e6:.3f} MJ, T = {plan['duration_s']:.2f} s, "
                       f"eta = {100 * plan['efficiency']:.2f} %"), plan
+
+    def _wait_for_sim_clock(self, timeout_s: float):
+        """With use_sim_time, until the first /clock arrived (at most ``timeout_s``): before it
+        the node's time is 0, and the plan would be stamped 0 instead of simulation time."""
+        if not self.get_parameter("use_sim_time").value:
+            return
+        end = time.monotonic() + timeout_s
+        while self.get_clock().now().nanoseconds == 0 and time.monotonic() < end:
+            time.sleep(0.01)
 
     def on_execute(self, goal_handle):
         result = PlanTransitionAction.Result()
@@ -339,10 +351,28 @@ class PlannerNode(Node):
         with self.stream_lock:          # the timer's and start_execution's calls never overlap
             self._stream_setpoints()
 
+    def _sim_listening(self) -> bool:
+        """Whether a subscriber other than a recorder is matched to the setpoint stream. The sim
+        anchors the plan's start on the first setpoint it gets, so a stream sent before the
+        sim matched (discovery takes seconds on a loaded machine) would be flown from its
+        middle."""
+        recorders = sum(1 for info in self.get_subscriptions_info_by_topic(self.setpoint_pub.topic_name)
+                        if info.node_name == names.RECORDER_NODE)
+        return self.setpoint_pub.get_subscription_count() > recorders
+
     def _stream_setpoints(self):
         if self.execution is None:
             return
         guidance, _ = self.execution
+        if self._last_sent_s is None and not self._sim_listening():
+            # the stream's time starts when a sim listens (plan time 0 goes out first)
+            self.execution = (guidance, time.monotonic())
+            if not self._waiting_for_sim:
+                self._waiting_for_sim = True
+                self.get_logger().info(f"waiting for a sim to subscribe to {self.setpoint_pub.topic_name}")
+                self.diagnostics.set("execution", WARN, f"waiting for a sim on {self.setpoint_pub.topic_name}")
+            return
+        self._waiting_for_sim = False
         t = self.plan_time_s()
         duration = guidance.end_s
         flown = self._flown_state()

@@ -202,3 +202,33 @@ def test_with_use_sim_time_every_node_runs_on_the_sims_clock(procs):
     assert 0.0 < stamps[0] < 600.0 and np.all(np.diff(stamps) >= 0)
     # the stamps advance with flight time (3× the wall), apart from the jitter of /clock's delivery
     assert stamps[-1] - stamps[0] == pytest.approx(states[-1].time_s - states[0].time_s, abs=0.5)
+
+
+def test_a_plan_executed_before_a_sim_listens_streams_from_its_start(procs):
+    """A planner asked to execute before any sim subscribed to its setpoints (here: no sim at
+    all for 3 s) holds the stream and says so on /diagnostics; the sim started then flies the
+    plan from plan time 0, not from where a stream started earlier would be (the sim anchors
+    the plan on the first setpoint it receives)."""
+    from rclpy.action import ActionClient
+
+    from evtol_msgs.action import PlanTransition
+    procs("planner", [BIN / "evtol-planner-node", "--ros-args"])
+    peer = Peer()
+    try:
+        client = ActionClient(peer.node, PlanTransition, "/planner/plan_transition")
+        assert client.wait_for_server(timeout_sec=120), "planner did not come up"
+        future = client.send_goal_async(PlanTransition.Goal(execute=True))
+        assert peer.spin_for(60, lambda: future.done() and peer.got["plan"]), "no plan"
+        peer.spin_for(3.0)
+        waiting = [m for _, name, level, m, _ in peer.statuses() if name == "planner: execution" and level == 1]
+        assert any("waiting for a sim" in m for m in waiting), peer.statuses()[-5:]
+        procs("sim", [BIN / "evtol-sim-node", "--ros-args"])
+        flown_to = lambda: max([m.plan_time_s for _, m in peer.got["state"]] + [-1.0])
+        assert peer.spin_for(120, lambda: flown_to() >= 2.0), flown_to()
+        flown = [m.plan_time_s for _, m in peer.got["state"] if m.plan_time_s >= 0]
+        assert flown[0] < 0.5                         # from the plan's start (unheld: 3 s and more in)
+        plan = peer.got["plan"][-1][1]
+        h_dev, _ = _against_plan(plan, [m for _, m in peer.got["state"] if 0 <= m.plan_time_s <= 2.0])
+        assert h_dev < 0.2
+    finally:
+        peer.close()
