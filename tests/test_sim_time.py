@@ -67,6 +67,8 @@ def procs(tmp_path):
     for name, proc, log in started:
         stop(proc, signal.SIGINT)
         log.close()
+        # the node's own log in the report of a failed test (pytest shows teardown output then)
+        print(f"--- {name}.log (last 3000 characters) ---\n{(tmp_path / f'{name}.log').read_text()[-3000:]}")
         assert proc.returncode == 0, (name, (tmp_path / f"{name}.log").read_text()[-2000:])
 
 
@@ -225,8 +227,11 @@ def test_a_plan_executed_before_a_sim_listens_streams_from_its_start(procs):
         procs("sim", [BIN / "evtol-sim-node", "--ros-args"])
         flown_to = lambda: max([m.plan_time_s for _, m in peer.got["state"]] + [-1.0])
         assert peer.spin_for(120, lambda: flown_to() >= 2.0), flown_to()
-        flown = [m.plan_time_s for _, m in peer.got["state"] if m.plan_time_s >= 0]
-        assert flown[0] < 0.5                         # from the plan's start (unheld: 3 s and more in)
+        # the sim anchors the plan on the first setpoint it receives: plan time = flight time +
+        # that setpoint's plan time (measured 0–0.1 s: the first few can be lost while DDS
+        # completes the match on the sim's side; a stream sent before the sim listened: 3 s and more)
+        first = next(m for _, m in peer.got["state"] if m.plan_time_s >= 0)
+        assert abs(first.plan_time_s - first.time_s) < 1.0, (first.plan_time_s, first.time_s)
         plan = peer.got["plan"][-1][1]
         h_dev, _ = _against_plan(plan, [m for _, m in peer.got["state"] if 0 <= m.plan_time_s <= 2.0])
         assert h_dev < 0.2
