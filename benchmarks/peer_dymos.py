@@ -279,7 +279,6 @@ def solve_project(aircraft, workdir):
     req = resolve_request(PlanRequest(), aircraft)
     t0 = time.perf_counter()
     problem = TransitionProblem(aircraft)
-    problem.rotor_model.maps(problem.parameters(req))
     t1 = time.perf_counter()
     sol = problem.solve(req)
     t2 = time.perf_counter()

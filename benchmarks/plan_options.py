@@ -65,10 +65,11 @@ def main():
     print("cold solves (rotor model map, default aircraft, 60 Hermite–Simpson intervals):")
     for case in CASES:
         req = resolve_request(PlanRequest(**case), ac)
-        problem = problems.get(req.num_control_points)
-        if problem is None:
-            problem = problems[req.num_control_points] = TransitionProblem(ac, req.num_control_points)
-        problem.rotor_model.maps(problem.parameters(req))          # map building is not timed here
+        key = (req.num_control_points, req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m)
+        problem = problems.get(key)
+        if problem is None:      # a problem holds the rotor maps of one diameter pair
+            problem = problems[key] = TransitionProblem(
+                ac.with_changes(None, req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m), req.num_control_points)
         lbz, ubz, lbg, ubg = problem.bounds(req)
         args = dict(x0=problem.initial_guess(req), p=problem.parameters(req), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
         cells = []

@@ -81,23 +81,19 @@ def test_upper_torque_curve_bounds_the_table_and_is_the_fit_between_steps(defaul
 
 
 def test_map_node_has_the_maps_derivatives(default_aircraft):
-    """The optimizer's map node (Taylor data of c_T, c_Q about the point's own ψ) against
-    finite differences of the numeric map: thrust and torque of every rotor, first and second
+    """The optimizer's map node (the maps' splines called in its graph) against finite
+    differences of the numeric map: thrust and torque of every rotor, first and second
     derivatives with respect to (u, w, Ω)."""
     ac = default_aircraft
-    node = P.map_node_function(ac)
     maps = [RM.rotor_map(ac.lift_rotor)] * 2 + [RM.rotor_map(ac.cruise_rotor)]
+    node = P.map_node_function(ac, maps)
     radii = (ac.lift_rotor.radius_m, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m)
     p = [ac.mass_kg, radii[0], radii[2]]
     x, om = ca.SX.sym("x", 6), ca.SX.sym("om", 3)
-    q = ca.SX.sym("q", node.size1_in("q"))
     v = ca.vertcat(x[0], x[1], om)
-    out = node(state=x, omega=om, p=p, q=q)
+    out = node(state=x, omega=om, p=p)
     loads = ca.vertcat(out["thrust"], out["torque"])
-    fn = ca.Function("f", [x, om, q], [loads, ca.jacobian(loads, v)])
-
-    def data(state, omega):
-        return P.map_point_data(maps, radii, state[None, :], omega[:, None]).ravel()
+    fn = ca.Function("f", [x, om], [loads, ca.jacobian(loads, v)])
 
     def numeric(vv):
         state = np.array([vv[0], vv[1], 0.02, 0.0, 50.0, 100.0])
@@ -108,20 +104,19 @@ def test_map_node_has_the_maps_derivatives(default_aircraft):
 
     v0 = np.array([18.0, -0.8, 95.0, 80.0, 210.0])
     values, state0 = numeric(v0)
-    sym_values, jac = (np.array(a) for a in fn(state0, v0[2:], data(state0, v0[2:])))
+    sym_values, jac = (np.array(a) for a in fn(state0, v0[2:]))
     np.testing.assert_allclose(sym_values.ravel(), values, rtol=1e-12)
     step = 1e-5 * np.maximum(1.0, np.abs(v0))
     fd = np.stack([(numeric(v0 + step[i] * np.eye(5)[i])[0] - numeric(v0 - step[i] * np.eye(5)[i])[0]) / (2 * step[i])
                    for i in range(5)], axis=1)
     assert np.abs(jac - fd).max() <= 1e-5 * np.abs(fd).max()
-    # second derivatives: the node's Jacobian at shifted points (data re-taken there) vs its
-    # own Hessian at v0
-    hess = ca.Function("h", [x, om, q], [ca.jacobian(ca.vec(ca.jacobian(loads, v)), v)])
-    h0 = np.array(hess(state0, v0[2:], data(state0, v0[2:])))
+    # second derivatives: the node's Jacobian at shifted points vs its own Hessian at v0
+    hess = ca.Function("h", [x, om], [ca.jacobian(ca.vec(ca.jacobian(loads, v)), v)])
+    h0 = np.array(hess(state0, v0[2:]))
 
     def jac_at(vv):
         state = np.array([vv[0], vv[1], 0.02, 0.0, 50.0, 100.0])
-        return np.array(fn(state, vv[2:], data(state, vv[2:]))[1]).ravel(order="F")
+        return np.array(fn(state, vv[2:])[1]).ravel(order="F")
 
     fd2 = np.stack([(jac_at(v0 + step[i] * np.eye(5)[i]) - jac_at(v0 - step[i] * np.eye(5)[i])) / (2 * step[i])
                     for i in range(5)], axis=1)

@@ -152,17 +152,6 @@ class RotorMap:
         """c_Q⁺ at ψ (clamped to the table): the torque coefficient power limits are imposed on."""
         return self._values(self._clamped(np.asarray(psi_rad, dtype=float)))[..., 2]
 
-    def taylor_numeric(self, psi_rad):
-        """(c_T, c_T', c_T'', c_Q, c_Q', c_Q'', c_Q⁺, c_Q⁺', c_Q⁺'') at ψ: the optimizer's
-        point data (slope and curvature 0 outside the table, where the value is held)."""
-        psi = np.asarray(psi_rad, dtype=float)
-        inside = ((psi >= self.psi_rad[0]) & (psi <= self.psi_rad[-1]))[..., None]
-        (c3, c2, c1, c0), d = self._pieces_at(self._clamped(psi))     # (..., 3): all splines at once
-        value = ((c3 * d + c2) * d + c1) * d + c0                     # Horner
-        slope = ((3 * c3 * d + 2 * c2) * d + c1) * inside
-        curvature = (6 * c3 * d + 2 * c2) * inside
-        return tuple(v[..., s] for s in range(3) for v in (value, slope, curvature))
-
     def loads(self, omega_rad_s, axial_speed_m_s, density_kg_m3):
         """(T, Q, P) from the fit, numeric."""
         psi = advance_angle_rad(omega_rad_s, axial_speed_m_s, self.radius_m)

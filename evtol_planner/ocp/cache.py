@@ -19,20 +19,16 @@ class ProblemCache:
 
     @staticmethod
     def key(req: PlanRequest) -> tuple:
-        """One problem per (N, transcription, intervals); the paper's march holds the rotor
-        maps of one radius pair in its graph, so for it the diameters are part of the key."""
-        key = (req.num_control_points, req.transcription, req.intervals)
-        if req.transcription == "paper":
-            key += (req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m)
-        return key
+        """One problem per (N, transcription, intervals, rotor diameters): a problem's graph
+        holds the rotor maps of one diameter pair."""
+        return (req.num_control_points, req.transcription, req.intervals,
+                req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m)
 
     def get(self, req: PlanRequest) -> TransitionProblem:
         key = self.key(req)
         with self._lock:
             if key not in self._problems:
-                aircraft = self.aircraft
-                if req.transcription == "paper":
-                    aircraft = aircraft.with_changes(None, req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m)
+                aircraft = self.aircraft.with_changes(None, req.lift_rotor_diameter_m, req.cruise_rotor_diameter_m)
                 self._problems[key] = TransitionProblem(aircraft, *key[:3], **self.problem_options)
             return self._problems[key]
 

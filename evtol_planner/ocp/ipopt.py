@@ -29,8 +29,10 @@ WARM = dict(COLD, max_iter=WARM_MAX_ITERATIONS)
 # on this nonconvex problem; the monotone (Fiacco–McCormick) update is the last resort
 MONOTONE = dict(COLD, mu_strategy="monotone")
 # a closed-loop re-plan from the shifted previous optimum: a looser tolerance and few
-# iterations; one that does not converge in them is late, and the previous plan is flown on
-REPLAN_MAX_ITERATIONS = 60
+# iterations; one that does not converge in them is late, and the previous plan is flown on.
+# 45 iterations keep the re-plan latency p95 near 150 ms on a 2-core machine; at 60 more
+# re-plans converge and p95 is 0.18–0.23 s (benchmarks/results/replan_latency_*.md)
+REPLAN_MAX_ITERATIONS = 45
 REPLAN = dict(COLD, tol=1e-6, constr_viol_tol=1e-6, acceptable_tol=1e-4, acceptable_iter=3,
               max_iter=REPLAN_MAX_ITERATIONS)
 # with the previous re-plan's multipliers too: IPOPT's warm start of the primal-dual point, a

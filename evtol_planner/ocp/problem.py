@@ -79,7 +79,7 @@ class TransitionProblem:
         check_transcription(transcription, aircraft)
         self.layout = Layout(self.num_control_points, len(fractions), len(fractions) if self.scheme.has_states else 0,
                              tail_of(aircraft) is not None)
-        self.rotor_model = RotorMapModel(aircraft, self.layout)
+        self.rotor_model = RotorMapModel(aircraft)
         self.fractions = fractions
         self.built = self.scheme.build(Setup(aircraft, self.layout, self.intervals, fractions, self.rotor_model,
                                              regularization.hessian(self.layout)))
@@ -143,13 +143,11 @@ class TransitionProblem:
         ``initial_multipliers`` (λ_z, λ_g) of a solution on this grid start the duals too;
         ``max_iterations`` caps each attempt."""
         req = request
-        if not self.scheme.has_states:
-            # the march holds the rotor maps of its own radii in its graph
-            for field, radius in (("lift_rotor_diameter_m", self.aircraft.lift_rotor.radius_m),
-                                  ("cruise_rotor_diameter_m", self.aircraft.cruise_rotor.radius_m)):
-                if abs(getattr(req, field) - 2 * radius) > 1e-9:
-                    raise RequestError(field, getattr(req, field), f"[{2 * radius}, {2 * radius}]: this march holds "
-                                       "the rotor maps of that diameter (ProblemCache builds a march per diameter)")
+        # the graph holds the rotor maps of the problem's own radii
+        for field, radius in zip(("lift_rotor_diameter_m", "cruise_rotor_diameter_m"), self.rotor_model.radii_m):
+            if abs(getattr(req, field) - 2 * radius) > 1e-9:
+                raise RequestError(field, getattr(req, field), f"[{2 * radius}, {2 * radius}]: this problem holds "
+                                   "the rotor maps of that diameter (ProblemCache builds one per diameter pair)")
         with self._lock:
             t0 = time.perf_counter()
             lbz, ubz, lbg, ubg = self.bounds(req)
@@ -157,7 +155,6 @@ class TransitionProblem:
                 lbz[self.layout.index("controls", group, knot)] = value / SPEED_SCALE_RAD_S
                 ubz[self.layout.index("controls", group, knot)] = value / SPEED_SCALE_RAD_S
             p = self.parameters(req)
-            self.rotor_model.maps(p)          # build or load the maps before IPOPT's clock starts
             args = dict(p=p, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
             if initial_multipliers is not None:
                 args.update(lam_x0=initial_multipliers[0], lam_g0=initial_multipliers[1])

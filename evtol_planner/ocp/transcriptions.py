@@ -23,7 +23,7 @@ from .constraints import Constraints, final_speed_bounds_m_s, pitch_bounds_rad
 from .layout import ELEVATOR_SCALE_RAD, SPEED_SCALE_RAD_S, STATE_SCALE, TIME_SCALE_S, Layout
 from .regularization import ENERGY_SCALE_J
 from .rotor_models import RotorMapModel
-from .separable import MemoizedNumeric, SeparableNLP
+from .separable import SeparableNLP
 from .splines import natural_spline_matrix
 
 
@@ -70,15 +70,15 @@ Y_STEP, Y_ENERGY, Y_LIFT_POWER, Y_CRUISE_POWER, Y_SPEED = 0, 6, 7, 9, 10
 def collocation_point_function(aircraft, node: ca.Function, elevator=False) -> ca.Function:
     """φ(w, p, q) = y, everything nonlinear the collocation needs at one point (the rest is
     linear in z and y, see separable.py): w = [X/σ_x (6), Ω/σ_Ω (3), δ/σ_δ (with ``elevator``), T/σ_T],
-    p = [mass, R_lift, R_cruise, 1/n], q = the rotor model's point data;
+    p = [mass, R_lift, R_cruise, 1/n], q empty (the rotor maps are in ``node``);
     y = [T·ẋ/(2n)/σ_x (6), T·P_e/n/σ_E, P⁺_lift,f/P_max, P⁺_lift,r/P_max, P⁺_cruise/P_max, ẋ], P_e the
     power the objective integrates: from the battery with a powertrain, else the shaft power."""
     width = 10 + int(elevator)
-    w, p, q = ca.SX.sym("w", width), ca.SX.sym("p", 4), ca.SX.sym("q", node.size1_in("q"))
+    w, p, q = ca.SX.sym("w", width), ca.SX.sym("p", 4), ca.SX.sym("q", 0)
     x = w[0:6] * ca.DM(STATE_SCALE)
     duration = w[width - 1] * TIME_SCALE_S
     delta = w[9] * ELEVATOR_SCALE_RAD if elevator else 0.0
-    out = node(state=x, omega=w[6:9] * SPEED_SCALE_RAD_S, p=p[:3], q=q, elevator=delta)
+    out = node(state=x, omega=w[6:9] * SPEED_SCALE_RAD_S, p=p[:3], elevator=delta)
     lim, upper = aircraft.limits, out["upper_power"]
     y = ca.vertcat(duration * out["xdot"] * p[3] / 2 / ca.DM(STATE_SCALE),
                    duration * out["electrical_power"] * p[3] / ENERGY_SCALE_J,
@@ -168,23 +168,17 @@ class CollocationScheme:
         weights = np.zeros(ny * M)
         weights[Y_ENERGY::ny] = quadrature
         model = setup.rotor_model
-        zs, ps = ca.MX.sym("z", lay.size), ca.MX.sym("p", 4)
-        # the point data are held constant when differentiating (exact Taylor data, separable.py)
-        constant = ca.Function("map_data_constant", [zs, ps], [ca.MX.zeros(model.data_rows, M)])
-        data = MemoizedNumeric("rotor_map_data", model.point_data, constant)
         separable = SeparableNLP(point, lay.point_index(), lay.size, 4, A.matrix((g.size, lay.size)),
                                  B.matrix((g.size, ny * M)), weights,
                                  point_parameters=lambda p: ca.vertcat(p[:3], 1.0 / n),
-                                 point_data=lambda z, p: data(z, p),
-                                 numeric_point_parameters=lambda p: np.append(p[:3], 1.0 / n),
-                                 numeric_point_data=model.point_data, objective_hessian=setup.regularization)
+                                 objective_hessian=setup.regularization)
 
         def outputs(z, p):
             z, p = np.asarray(z, dtype=float).ravel(), np.asarray(p, dtype=float).ravel()
             v = lay.split(z)
             elevator = np.zeros(M) if v["elevator"] is None else v["elevator"]
             out = model.node.map(M)(state=v["states"], omega=v["rotor_speeds"], p=np.tile(p[:3, None], (1, M)),
-                                    q=model.point_data(z, p), elevator=elevator[None, :])
+                                    elevator=elevator[None, :])
             out = {k: np.asarray(val) for k, val in out.items()}
             return {"energy_j": float(v["duration"] / n * out["total_power"].ravel() @ quadrature),
                     "electrical_energy_j": float(v["duration"] / n * out["electrical_power"].ravel() @ quadrature),
@@ -193,7 +187,7 @@ class CollocationScheme:
                     "alpha": out["alpha"].ravel(), "lift": out["lift"].ravel(),
                     "elevator_controls": v["elevator_controls"], "elevator": v["elevator"]}
 
-        return BuiltNLP(separable.nlp, separable.options(), g, outputs, keep_alive=(separable, data))
+        return BuiltNLP(separable.nlp, separable.options(), g, outputs, keep_alive=separable)
 
 
 # Hermite–Simpson, separated form (offsets 0, 1, 2 = start, midpoint, end):
@@ -210,8 +204,7 @@ TRAPEZOIDAL = CollocationScheme("trapezoidal", 1, (([(1, 1.0), (0, -1.0)], [(0, 
 
 class PaperMarch:
     """The paper's explicit-midpoint time march (states follow from the controls, as in Ozone),
-    one SX graph differentiated whole by CasADi; the rotor maps' splines are called inside it,
-    so it is built for one pair of rotor radii (the aircraft's own)."""
+    one SX graph differentiated whole by CasADi."""
 
     name = "paper"
     has_states = False
@@ -222,7 +215,7 @@ class PaperMarch:
     def build(self, setup: Setup) -> BuiltNLP:
         ac, lay, n = setup.aircraft, setup.layout, setup.intervals
         lim = ac.limits
-        node = setup.rotor_model.spline_node((ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m))
+        node = setup.rotor_model.node
         z, p = ca.SX.sym("z", lay.size), ca.SX.sym("p", 4)
         v = lay.split(z)
         omega, duration = v["rotor_speeds"], v["duration"]
