@@ -45,6 +45,16 @@ OPEN_LOOP_LEAD_S = 2.0    # the same, for a stream of the plan's setpoints alone
 STREAM_BURST_MAX = 200     # setpoints per stream tick at most (a fast sim's clock: several per tick)
 CLOCK_RATE_WINDOW_S = 0.5  # the sim's clock rate is measured over this much wall time
 CLOCK_WAIT_S = 5.0         # with use_sim_time, how long a plan waits for the first /clock before it is stamped
+LATE_ANCHOR_S = 0.25       # plan time a sim may miss of a stream's start before the stream starts again
+
+
+def missed_start_s(plan_time_s: float, flight_time_s: float) -> float:
+    """Plan time a sim skipped of a stream's start, from its first state of the stream: its
+    flight time starts with the first setpoint it received, and that setpoint's plan time is
+    the anchor, so plan time − flight time (≤ 0 once it re-anchored on a later stream start)."""
+    return max(0.0, plan_time_s - flight_time_s)
+
+
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -80,6 +90,7 @@ class PlannerNode(Node):
         self.latest_solution = None    # (request, Solution) of the latest plan, for planner/execute
         self.execution = None          # (Guidance, wall start) while a plan is streamed
         self._waiting_for_sim = False  # a plan to stream, and no sim matched to the stream yet
+        self._check_anchor = False     # the next state of the stream is checked for a missed start
         self.latest_state, self.latest_state_wall = None, 0.0     # the latest sim/state and when it arrived
         self.clock_samples = deque()   # (wall, sim clock) of sim/state stamps, the last CLOCK_RATE_WINDOW_S
         self._sim_rate = None
@@ -134,6 +145,11 @@ class PlannerNode(Node):
         self.clock_samples.append((now, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec))
         while self.clock_samples and self.clock_samples[0][0] < now - CLOCK_RATE_WINDOW_S:
             self.clock_samples.popleft()
+        if self._check_anchor and self._last_sent_s is not None and msg.plan_time_s >= 0:
+            self._check_anchor = False
+            missed = missed_start_s(msg.plan_time_s, msg.time_s)
+            if missed > LATE_ANCHOR_S:
+                self._restart_stream(missed)
 
     def sim_rate(self):
         """Sim seconds per wall second: the rate of the sim's clock over the last
@@ -264,7 +280,7 @@ class PlannerNode(Node):
     # -- execution: the guidance policy's setpoints in real time -------------------------------
     def start_execution(self, guidance):
         with self.stream_lock:
-            self._stream_t, self._last_sent_s = 0.0, None
+            self._stream_t, self._last_sent_s, self._check_anchor = 0.0, None, True
             self.execution = (guidance, time.monotonic())
         self.get_logger().info(f"executing plan ({guidance.end_s:.2f} s, {guidance.config.mode})")
         # plan time 0 goes out now: the sim anchors the plan's start on the stream's first
@@ -349,6 +365,20 @@ class PlannerNode(Node):
         """Setpoints up to the stream's plan time, ``setpoint_rate_hz`` per second of plan time:
         one per tick when the sim runs at real time, several when its clock runs faster."""
         with self.stream_lock:          # the timer's and start_execution's calls never overlap
+            self._stream_setpoints()
+
+    def _restart_stream(self, missed_s):
+        """Streams again from plan time 0 (once): the sim anchored this stream on a setpoint
+        ``missed_s`` into it, because DDS completed the sim's side of the match after the
+        planner's (a loaded machine: 1.35 s seen). Plan time going back re-anchors the sim on
+        plan time 0 and drops what it had queued (sim_node.simulator.SetpointSchedule)."""
+        with self.stream_lock:
+            if self.execution is None:
+                return
+            self.get_logger().warning(f"the sim missed the first {missed_s:.2f} s of the stream: "
+                                      "streaming again from plan time 0")
+            self._stream_t, self._last_sent_s = 0.0, None
+            self.execution = (self.execution[0], time.monotonic())
             self._stream_setpoints()
 
     def _sim_listening(self) -> bool:

@@ -190,7 +190,12 @@ def _fly(args, children, record_dir, disturbance, namespace="/") -> int:
     rclpy.init()
     node = Node("run_client", namespace=namespace)
     states, plans, replans = [], [], []
-    node.create_subscription(AircraftState, names.SIM_STATE, lambda m: states.append(m), 200)
+    latest = [-1.0]          # the largest plan time flown so far
+
+    def on_state(msg):
+        states.append(msg)
+        latest[0] = max(latest[0], msg.plan_time_s)
+    node.create_subscription(AircraftState, names.SIM_STATE, on_state, 200)
     latched = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
     node.create_subscription(TransitionPlan, names.LATEST_PLAN, lambda m: plans.append(m), latched)
     client = ActionClient(node, PlanTransition, names.PLAN_ACTION)
@@ -290,7 +295,7 @@ def _fly(args, children, record_dir, disturbance, namespace="/") -> int:
         in_force = plan_in_force(plan, plans)
         end_s = in_force.start_time_s + in_force.duration_s
         fly_s = end_s if args.fly_seconds <= 0 else min(args.fly_seconds, end_s)
-        flown_to = lambda: max([s.plan_time_s for s in states] + [-1.0])
+        flown_to = lambda: latest[0]
         if not closed:
             print(f"[run] flying {fly_s:.1f} s of plan time ...", flush=True)
         flying[0] = True
@@ -359,9 +364,9 @@ def _wait_for_subscribers(node, supervise, topics, node_name, timeout_s) -> bool
 def _wait_for_recorder(node, supervise, timeout_s) -> bool:
     """The recorder subscribed to every recorded topic, so that nothing published from the
     goal on (solver feedback included) is missed."""
-    from .telemetry.recorder import RECORDER_NODE_NAME, TOPICS
+    from .telemetry.recorder import TOPICS
 
-    if not _wait_for_subscribers(node, supervise, [topic for topic, _ in TOPICS], RECORDER_NODE_NAME, timeout_s):
+    if not _wait_for_subscribers(node, supervise, [topic for topic, _ in TOPICS], names.RECORDER_NODE, timeout_s):
         return False
     time.sleep(0.3)      # let the publishers' side of discovery catch up as well
     return True

@@ -63,7 +63,8 @@ def validate_elevator(elevator_rad, aircraft) -> float:
 class SetpointSchedule:
     """Setpoints applied at their plan time, not at their arrival: the first setpoint of a
     stream (or one whose plan time goes backwards: a new stream) anchors plan time 0 to the
-    current sim time; each later one is applied once sim time reaches anchor + plan time. A
+    current sim time, and drops what the stream before it had queued; each later one is applied
+    once sim time reaches anchor + plan time. A
     wall-clock delay or jitter in delivery therefore does not shift the controls in sim time
     (10 ms of shift moves the final altitude of the nominal transition by ~3 m open loop).
     Between two scheduled setpoints the speeds are interpolated linearly."""
@@ -82,6 +83,7 @@ class SetpointSchedule:
             return
         if self._anchor_s is None or plan_time_s < self._last_plan_time_s:
             self._anchor_s = sim_time_s - plan_time_s
+            self._queue.clear()                  # the stream it replaces: not flown any further
         self._last_plan_time_s = plan_time_s
         self._queue.append((self._anchor_s + plan_time_s, speeds))
 

@@ -50,9 +50,11 @@ def test_setpoints_apply_at_their_plan_time():
     assert np.allclose(s.due(5.01), [15.0])   # halfway between the 5.00 and 5.02 samples
     s.push(0.04, [40.0], sim_time_s=5.05)     # arrives late
     assert np.allclose(s.due(5.05), [40.0])   # both due: the newest, then held
+    s.push(6.0, [60.0], sim_time_s=8.9)       # queued ahead: due at sim 11.0
     s.push(0.0, [1.0], sim_time_s=9.0)        # plan time went back: a new stream re-anchors
     s.push(0.5, [2.0], sim_time_s=9.1)
     assert np.allclose(s.due(9.25), [1.5]) and np.allclose(s.due(9.6), [2.0])
+    assert np.allclose(s.due(11.0), [2.0])    # the old stream's queued 60 is not flown
     s.push(-1.0, [7.0], sim_time_s=12.0)      # unscheduled: due on arrival
     assert np.allclose(s.due(12.0), [7.0])
 

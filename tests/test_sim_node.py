@@ -198,13 +198,13 @@ def test_burst_of_setpoints_all_taken_and_recorded(peer):
     average step within budget); the recorder loses none (counts read back by rosbags, an
     independent reader). Both drain their queues in one executor turn (ros_main.take_queued):
     one callback per message made the sim take ~500 setpoints/s."""
-    from evtol_planner.telemetry.recorder import RECORDER_NODE_NAME
+    from evtol_planner.names import RECORDER_NODE
     node, pub, got, sim, tmp = peer
     folder = tmp / "burst"
     recorder = subprocess.Popen([str(BIN / "evtol-recorder"), str(folder), "burst"],
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        assert _spin_for(node, 60, lambda: any(i.node_name == RECORDER_NODE_NAME for i in
+        assert _spin_for(node, 60, lambda: any(i.node_name == RECORDER_NODE for i in
                                                node.get_subscriptions_info_by_topic("/planner/rotor_setpoints")))
         _spin_for(node, 0.5)
         pub.publish(_hover())

@@ -228,8 +228,9 @@ def test_a_plan_executed_before_a_sim_listens_streams_from_its_start(procs):
         flown_to = lambda: max([m.plan_time_s for _, m in peer.got["state"]] + [-1.0])
         assert peer.spin_for(120, lambda: flown_to() >= 2.0), flown_to()
         # the sim anchors the plan on the first setpoint it receives: plan time = flight time +
-        # that setpoint's plan time (measured 0–0.1 s: the first few can be lost while DDS
-        # completes the match on the sim's side; a stream sent before the sim listened: 3 s and more)
+        # that setpoint's plan time (measured 0–0.14 s: the first few can be lost while DDS
+        # completes the match on the sim's side; a stream sent before the sim listened: 3 s and
+        # more; past 0.25 s the planner streams again from plan time 0)
         first = next(m for _, m in peer.got["state"] if m.plan_time_s >= 0)
         assert abs(first.plan_time_s - first.time_s) < 1.0, (first.plan_time_s, first.time_s)
         plan = peer.got["plan"][-1][1]
@@ -237,3 +238,13 @@ def test_a_plan_executed_before_a_sim_listens_streams_from_its_start(procs):
         assert h_dev < 0.2
     finally:
         peer.close()
+
+
+def test_a_sim_that_missed_a_streams_start_is_told_from_its_first_state():
+    """The planner streams again from plan time 0 when the sim's first state of the stream
+    shows it anchored the plan on a setpoint more than LATE_ANCHOR_S into it."""
+    from evtol_planner.node import LATE_ANCHOR_S, missed_start_s
+    assert missed_start_s(0.02, 0.02) == 0.0                 # anchored on plan time 0
+    assert missed_start_s(1.37, 0.02) > LATE_ANCHOR_S        # anchored on plan time 1.35 (a late match)
+    assert missed_start_s(0.10, 0.02) < LATE_ANCHOR_S        # a few setpoints lost: flown on
+    assert missed_start_s(0.02, 15.3) == 0.0                 # re-anchored: a stream after another

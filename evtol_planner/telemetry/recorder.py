@@ -39,7 +39,6 @@ ACTION_PARTS = {"Goal": 0, "Result": 1, "Feedback": 2}
 FLUSH_PERIOD_S = 0.5     # at most this much data is lost when the recorder is SIGKILLed
 LOW_SPACE_BYTES = 100e6  # a warning at start below this much free space
 DRAIN_MAX = 1000         # messages of one topic written per executor turn (ros_main.take_queued)
-RECORDER_NODE_NAME = names.RECORDER_NODE
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
               "int64", "uint64", "string", "wstring"}
 
@@ -204,7 +203,7 @@ def main(argv=None):
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     rclpy.init(args=full, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    node = Node(RECORDER_NODE_NAME)
+    node = Node(names.RECORDER_NODE)
     node_ref["node"] = node
     subscriptions = {}
     for name, type_name in TOPICS:

@@ -8,4 +8,4 @@
     default_final_speed_m_s: 0.0     # 0 = the aircraft's mission
     default_intervals: 0             # collocation intervals (0 = 60)
     replan_rate_hz: 5.0              # closed loop: re-plans per second of plan time
-    replan_max_iterations: 60        # closed loop: IPOPT iterations before a re-plan is late
+    replan_max_iterations: 45        # closed loop: IPOPT iterations before a re-plan is late
