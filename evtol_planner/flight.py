@@ -70,6 +70,8 @@ def fly(cache, request, solution, disturbance=None, config: GuidanceConfig = Gui
         sim.reset(disturbance)
     fallbacks_before = sim.fallback_steps         # a reused simulator counts on
     guidance = Guidance(cache, request, solution, config)
+    if guidance.closed_loop:      # the re-plan grid's problem, built before the flight (as the planner node's worker does)
+        cache.get(guidance.replan_request(np.asarray(solution.states)[0]))
     steps = int(round(PHYSICS_RATE_HZ / SETPOINT_RATE_HZ))
     period = steps / PHYSICS_RATE_HZ
     times, states, flown, elevators, winds, faults = [], [], [], [], [], []
