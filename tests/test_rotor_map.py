@@ -143,3 +143,31 @@ def test_map_cache_round_trip_and_a_corrupt_file_is_rebuilt(default_aircraft, tm
     other = RM.rotor_map(rotor, 1.5)
     assert len(list(tmp_path.glob("rotor_map_*.npz"))) == 2
     assert not np.allclose(other.thrust_coefficient, built.thrust_coefficient, rtol=1e-3)
+
+
+def test_the_point_data_node_has_the_spline_nodes_values_and_derivatives(default_aircraft):
+    """The collocation's map node takes the maps as point data (each spline's value, slope
+    and curvature at the point's ψ, compiled, held constant when differentiated): its values,
+    Jacobian and Hessian at a point equal those of the node that calls the splines in its
+    graph, at points where the lift rotors turn slowly in forward flight and in hover."""
+    from evtol_planner.ocp.rotor_models import RotorMapModel
+    ac = default_aircraft
+    model = RotorMapModel(ac)
+    p = [ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m]
+    x, om, q = ca.SX.sym("x", 6), ca.SX.sym("om", 3), ca.SX.sym("q", model.data_rows)
+    v = ca.vertcat(x, om)
+
+    def derivatives(out):
+        y = ca.vertcat(out["xdot"], out["power"], out["upper_power"])
+        return [y, ca.jacobian(y, v), ca.hessian(ca.sum1(y), v)[0]]
+    taylor = ca.Function("t", [x, om, q], derivatives(model.node(state=x, omega=om, p=p, q=q, elevator=0)))
+    spline = ca.Function("s", [x, om], derivatives(model.spline_node(state=x, omega=om, p=p, elevator=0)))
+    for state, omega in (([20.0, -1.5, 0.05, 0.01, 80.0, 300.0], [8.0, 5.0, 110.0]),
+                         ([0.5, 0.1, 0.0, 0.0, 0.0, 300.0], [48.0, 48.0, 30.0])):
+        data = model.data(state, omega, p)
+        for a, b in zip(taylor(state, omega, data), spline(state, omega)):
+            a, b = np.array(a), np.array(b)
+            assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
+        # and the data are held: the compiled function's derivatives are zero
+        jac = ca.Function("j", [x, om], [ca.jacobian(model.data(x, om, p), v)])
+        assert np.abs(np.array(jac(state, omega))).max() == 0.0

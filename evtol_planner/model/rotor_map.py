@@ -148,6 +148,29 @@ class RotorMap:
             object.__setattr__(self, "_casadi_function", cached)
         return cached
 
+    def taylor_function(self):
+        """ψ → (c_T, c_T', c_T'', c_Q, c_Q', c_Q'', c_Q⁺, c_Q⁺', c_Q⁺''): the three splines and
+        their first two derivatives (as splines of their own: casadi.bspline values, nothing
+        to differentiate), ψ clamped to the table, slope and curvature 0 outside it where the
+        value is held. The optimizer's point data (model.symbolic.map_data_function)."""
+        cached = getattr(self, "_taylor_function", None)
+        if cached is None:
+            import casadi as ca
+
+            psi = ca.MX.sym("psi")
+            lo, hi = float(self.psi_rad[0]), float(self.psi_rad[-1])
+            clamped = ca.fmin(ca.fmax(psi, lo), hi)
+            inside = (psi >= lo) * (psi <= hi)
+            outs = []
+            for s in self._splines:
+                for nu in range(3):
+                    d = s.derivative(nu) if nu else s
+                    value = ca.bspline(clamped, ca.DM(d.c[:len(d.t) - d.k - 1]).T, [list(d.t)], [d.k], 1, {})
+                    outs.append(value if nu == 0 else value * inside)
+            cached = ca.Function("rotor_map_taylor", [psi], outs, {"never_inline": True})
+            object.__setattr__(self, "_taylor_function", cached)
+        return cached
+
     def upper_torque_coefficient(self, psi_rad):
         """c_Q⁺ at ψ (clamped to the table): the torque coefficient power limits are imposed on."""
         return self._values(self._clamped(np.asarray(psi_rad, dtype=float)))[..., 2]

@@ -5,8 +5,9 @@ function with keyword inputs and read its outputs by name, e.g. ``node(state=x, 
 Two rotor forms:
   ``bem_node_function``  the BEM at every station with the inflow angles Φ as an input (eq 14's
                          residual R(Φ) an output): the simulator's kernel solves R = 0 by Newton.
-  ``map_node_function``  every rotor from its map c_T(ψ), c_Q(ψ) (rotor_map.py), the splines
-                         called in the graph: no Φ; the optimizer's model.
+  ``map_node_function``  every rotor from its map c_T(ψ), c_Q(ψ) (rotor_map.py): no Φ; the
+                         optimizer's model, with the maps as point data (``map_data_function``)
+                         or the splines called in the graph.
 """
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ BEM_NODE_OUTPUTS = ("xdot", "power", "residual", "alpha", "lift", "thrust", "tor
                     "electrical_power")
 MAP_NODE_OUTPUTS = ("xdot", "power", "alpha", "lift", "thrust", "torque", "total_power", "upper_power",
                     "electrical_power")
+MAP_DATA_ROWS = 10   # per rotor: ψ0, then value, slope, curvature of c_T, c_Q and c_Q⁺
 
 
 def rotor_groups(aircraft):
@@ -101,22 +103,31 @@ def bem_node_function(aircraft, polar_pieces=False, environment=False) -> ca.Fun
     return ca.Function("bem_node", list(inputs.values()), values, list(inputs), list(BEM_NODE_OUTPUTS))
 
 
-def map_node_function(aircraft, maps) -> ca.Function:
-    """(state, omega[3], p = [mass, R_lift, R_cruise], elevator) → MAP_NODE_OUTPUTS: the model
-    at one point with every rotor from its map (rotor_map.py), T = ρs²πR² c_T(ψ),
+def map_node_function(aircraft, maps=None) -> ca.Function:
+    """(state, omega[3], p = [mass, R_lift, R_cruise], elevator, q = map data) → MAP_NODE_OUTPUTS: the
+    model at one point with every rotor from its map (rotor_map.py), T = ρs²πR² c_T(ψ),
     Q = ρs²πR³ c_Q(ψ), P = QΩ, and P⁺ = Ω ρs²πR³ c_Q⁺(ψ) ≥ P (``upper_power``, what the power
-    limits hold on). ``maps``: the front, rear and cruise RotorMaps, whose splines are called in
-    the graph (``RotorMap.casadi_function``: CasADi differentiates them, and generates their C,
-    exactly); they belong to the radii p[1], p[2]."""
+    limits hold on). The coefficients enter as second-order Taylor models about ψ0 (q,
+    MAP_DATA_ROWS per rotor, ``map_data_function``): exact value, slope and curvature at the
+    current iterate, and a polynomial to differentiate. With ``maps`` (front, rear, cruise
+    RotorMap) the splines themselves are called instead and there is no q (the paper's march:
+    one symbolic graph)."""
     x, omega, p = ca.SX.sym("state", 6), ca.SX.sym("omega", 3), ca.SX.sym("p", 3)
     elevator = ca.SX.sym("elevator")
+    q = ca.SX.sym("q", MAP_DATA_ROWS * 3) if maps is None else None
     rho = density_kg_m3(x[5], CASADI)
     axial = rotor_axial_speeds_m_s(x[0], x[1])
     radius = (p[1], p[1], p[2])
     thrusts, torques, powers, upper_powers = [], [], [], []
     for i in range(3):
         psi = advance_angle_rad(omega[i], axial[i], radius[i], CASADI)
-        c_thrust, c_torque, c_torque_upper = maps[i].casadi_function()(psi)
+        if maps is None:
+            psi0, *data = (q[MAP_DATA_ROWS * i + j] for j in range(MAP_DATA_ROWS))
+            d = psi - psi0
+            c_thrust, c_torque, c_torque_upper = (v + d * (v1 + 0.5 * d * v2) for v, v1, v2 in
+                                                  (data[0:3], data[3:6], data[6:9]))
+        else:
+            c_thrust, c_torque, c_torque_upper = maps[i].casadi_function()(psi)
         s2 = reference_speed_squared_m2_s2(omega[i], axial[i], radius[i], CASADI)
         torque = torque_from_coefficient_nm(c_torque, rho, s2, radius[i])
         thrusts.append(thrust_from_coefficient_n(c_thrust, rho, s2, radius[i]))
@@ -126,7 +137,22 @@ def map_node_function(aircraft, maps) -> ca.Function:
     out = _dynamics_outputs(aircraft, x, p, thrusts, powers, elevator)
     out.update(power=ca.vertcat(*powers), thrust=ca.vertcat(*thrusts), torque=ca.vertcat(*torques),
                upper_power=ca.vertcat(*upper_powers))
-    inputs = {"state": x, "omega": omega, "p": p, "elevator": elevator}
+    inputs = {"state": x, "omega": omega, "p": p, "elevator": elevator, **({"q": q} if q is not None else {})}
     return ca.Function("map_node", list(inputs.values()), [out[n] for n in MAP_NODE_OUTPUTS], list(inputs),
                        list(MAP_NODE_OUTPUTS))
+
+
+def map_data_function(maps) -> ca.Function:
+    """(state, omega[3], p = [mass, R_lift, R_cruise]) → q, ``map_node_function``'s point data
+    (MAP_DATA_ROWS per rotor) at the point's own advance angles: ψ0, then each spline's value,
+    slope and curvature there (``RotorMap.taylor_function``). ``maps``: the front, rear and
+    cruise RotorMaps of the radii p[1], p[2]."""
+    x, omega, p = ca.SX.sym("state", 6), ca.SX.sym("omega", 3), ca.SX.sym("p", 3)
+    axial = rotor_axial_speeds_m_s(x[0], x[1])
+    radius = (p[1], p[1], p[2])
+    rows = []
+    for i in range(3):
+        psi = advance_angle_rad(omega[i], axial[i], radius[i], CASADI)
+        rows += [psi, *maps[i].taylor_function()(psi)]
+    return ca.Function("map_data", [x, omega, p], [ca.vertcat(*rows)], ["state", "omega", "p"], ["q"])
 

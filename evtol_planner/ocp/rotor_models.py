@@ -3,14 +3,18 @@ exactly to c_T(ψ), c_Q(ψ) per rotor geometry and radius. The NLP has no inflow
 simulator and every re-simulation still solve the full BEM at every station."""
 from __future__ import annotations
 
+import casadi as ca
+
+from ..compiled import compiled
 from ..model.rotor_map import rotor_map
-from ..model.symbolic import map_node_function
+from ..model.symbolic import MAP_DATA_ROWS, map_data_function, map_node_function
 
 
 class RotorMapModel:
-    """The map node of one aircraft at its own rotor radii: the maps' splines are called in
-    the NLP's graph, so a problem is built per radius pair (ProblemCache keys on the
-    diameters)."""
+    """The map node of one aircraft at its own rotor radii (ProblemCache builds a problem per
+    diameter pair): ``node`` takes the maps as point data, which ``data`` (compiled C)
+    computes from a point's state and rotor speeds; ``spline_node`` calls the splines in its
+    graph (the paper's march)."""
 
     name = "map"
 
@@ -18,9 +22,24 @@ class RotorMapModel:
         self.aircraft = aircraft
         lift = rotor_map(aircraft.lift_rotor)
         self.maps = (lift, lift, rotor_map(aircraft.cruise_rotor))   # front, rear, cruise
-        self.node = map_node_function(aircraft, self.maps)
+        self.node = map_node_function(aircraft)
+        self.spline_node = map_node_function(aircraft, self.maps)
+        data = map_data_function(self.maps)
+        self.data = compiled([data, *_held_derivatives(data)], "map_data")[0]
+        self.data_rows = MAP_DATA_ROWS * 3
 
     @property
     def radii_m(self) -> tuple:
         """(lift, cruise) tip radii the maps belong to."""
         return self.aircraft.lift_rotor.radius_m, self.aircraft.cruise_rotor.radius_m
+
+
+def _held_derivatives(fn):
+    """Zero forward and reverse derivatives of ``fn`` under the names a compiled library's
+    External looks up (fwd1_, adj1_): its outputs are held constant when differentiating."""
+    out = []
+    for prefix, derivative in (("fwd1_", fn.forward(1)), ("adj1_", fn.reverse(1))):
+        args = [ca.SX.sym(f"a{i}", derivative.sparsity_in(i)) for i in range(derivative.n_in())]
+        zeros = [ca.SX.zeros(derivative.sparsity_out(i).shape) for i in range(derivative.n_out())]
+        out.append(ca.Function(prefix + fn.name(), args, zeros))
+    return out

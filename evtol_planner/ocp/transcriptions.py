@@ -70,15 +70,15 @@ Y_STEP, Y_ENERGY, Y_LIFT_POWER, Y_CRUISE_POWER, Y_SPEED = 0, 6, 7, 9, 10
 def collocation_point_function(aircraft, node: ca.Function, elevator=False) -> ca.Function:
     """φ(w, p, q) = y, everything nonlinear the collocation needs at one point (the rest is
     linear in z and y, see separable.py): w = [X/σ_x (6), Ω/σ_Ω (3), δ/σ_δ (with ``elevator``), T/σ_T],
-    p = [mass, R_lift, R_cruise, 1/n], q empty (the rotor maps are in ``node``);
+    p = [mass, R_lift, R_cruise, 1/n], q = the rotor model's point data;
     y = [T·ẋ/(2n)/σ_x (6), T·P_e/n/σ_E, P⁺_lift,f/P_max, P⁺_lift,r/P_max, P⁺_cruise/P_max, ẋ], P_e the
     power the objective integrates: from the battery with a powertrain, else the shaft power."""
     width = 10 + int(elevator)
-    w, p, q = ca.SX.sym("w", width), ca.SX.sym("p", 4), ca.SX.sym("q", 0)
+    w, p, q = ca.SX.sym("w", width), ca.SX.sym("p", 4), ca.SX.sym("q", node.size1_in("q"))
     x = w[0:6] * ca.DM(STATE_SCALE)
     duration = w[width - 1] * TIME_SCALE_S
     delta = w[9] * ELEVATOR_SCALE_RAD if elevator else 0.0
-    out = node(state=x, omega=w[6:9] * SPEED_SCALE_RAD_S, p=p[:3], elevator=delta)
+    out = node(state=x, omega=w[6:9] * SPEED_SCALE_RAD_S, p=p[:3], q=q, elevator=delta)
     lim, upper = aircraft.limits, out["upper_power"]
     y = ca.vertcat(duration * out["xdot"] * p[3] / 2 / ca.DM(STATE_SCALE),
                    duration * out["electrical_power"] * p[3] / ENERGY_SCALE_J,
@@ -168,16 +168,26 @@ class CollocationScheme:
         weights = np.zeros(ny * M)
         weights[Y_ENERGY::ny] = quadrature
         model = setup.rotor_model
+        data = model.data.map(M)
+
+        def point_data(z, p):
+            """The maps' Taylor data at every point of z, held constant when differentiating
+            (exact value, slope and curvature at the iterate itself: separable.py)."""
+            v = lay.split(z)
+            return data(v["states"], v["rotor_speeds"], ca.repmat(p[:3], 1, M))
+
         separable = SeparableNLP(point, lay.point_index(), lay.size, 4, A.matrix((g.size, lay.size)),
                                  B.matrix((g.size, ny * M)), weights,
                                  point_parameters=lambda p: ca.vertcat(p[:3], 1.0 / n),
-                                 objective_hessian=setup.regularization)
+                                 point_data=point_data, objective_hessian=setup.regularization)
 
         def outputs(z, p):
             z, p = np.asarray(z, dtype=float).ravel(), np.asarray(p, dtype=float).ravel()
             v = lay.split(z)
             elevator = np.zeros(M) if v["elevator"] is None else v["elevator"]
-            out = model.node.map(M)(state=v["states"], omega=v["rotor_speeds"], p=np.tile(p[:3, None], (1, M)),
+            params = np.tile(p[:3, None], (1, M))
+            q = data(v["states"], v["rotor_speeds"], params)
+            out = model.node.map(M)(state=v["states"], omega=v["rotor_speeds"], p=params, q=q,
                                     elevator=elevator[None, :])
             out = {k: np.asarray(val) for k, val in out.items()}
             return {"energy_j": float(v["duration"] / n * out["total_power"].ravel() @ quadrature),
@@ -215,7 +225,7 @@ class PaperMarch:
     def build(self, setup: Setup) -> BuiltNLP:
         ac, lay, n = setup.aircraft, setup.layout, setup.intervals
         lim = ac.limits
-        node = setup.rotor_model.node
+        node = setup.rotor_model.spline_node
         z, p = ca.SX.sym("z", lay.size), ca.SX.sym("p", 4)
         v = lay.split(z)
         omega, duration = v["rotor_speeds"], v["duration"]
