@@ -30,8 +30,8 @@ WARM = dict(COLD, max_iter=WARM_MAX_ITERATIONS)
 MONOTONE = dict(COLD, mu_strategy="monotone")
 # a closed-loop re-plan from the shifted previous optimum: a looser tolerance and few
 # iterations; one that does not converge in them is late, and the previous plan is flown on.
-# 45 iterations keep the re-plan latency p95 near 150 ms on a 2-core machine; at 60 more
-# re-plans converge and p95 is 0.18–0.23 s (benchmarks/results/replan_latency_*.md)
+# 45 iterations of ~2.2 ms keep the re-plan latency p95 at 0.10–0.13 s on a 2-core machine
+# (at 60 more re-plans converge, and p95 is ~25 % longer: benchmarks/results/replan_latency_2026-12-17.md)
 REPLAN_MAX_ITERATIONS = 45
 REPLAN = dict(COLD, tol=1e-6, constr_viol_tol=1e-6, acceptable_tol=1e-4, acceptable_iter=3,
               max_iter=REPLAN_MAX_ITERATIONS)

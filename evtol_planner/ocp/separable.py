@@ -7,10 +7,11 @@ evaluated at every grid point:
     s.t.    lbg ≤ A z + B vec(Y) ≤ ubg,        Y[:, k] = φ(z[I[:, k]], p, q_k),   k = 0..M−1,
 
 where φ (the point function) reads only its own slice of variables z[I[:, k]]. The optional
-point data q_k = Q(z, p)[:, k] enter φ without being differentiated: local Taylor models of
-sub-functions whose value, slope and curvature at the current z are exact keep φ's first and
-second derivatives exact while such a function is evaluated once, vectorized, outside (the
-transition's point function needs none: it calls the rotor maps' splines itself). Differentiating
+point data q_k = Q(z, p)[:, k] enter φ without being differentiated: they carry local Taylor
+models of sub-functions whose value, slope and curvature at the current z are exact (the
+rotor maps' splines: see model.symbolic.map_data_function, compiled with zero derivatives in
+ocp/rotor_models.py), so φ's first and second derivatives stay exact while φ itself is a
+polynomial in them, cheap to differentiate. Differentiating
 the whole NLP graph at once (CasADi's default) costs colouring and AD over M copies of φ, which
 for the BEM model was ~30 s of set-up. Here φ's Jacobian and the Hessian of μᵀφ are derived
 once, on φ alone (SX), mapped over the grid, and scattered into the global sparse matrices:
