@@ -175,13 +175,12 @@ def _against_plan(plan, states):
     return float(np.abs(h).max()), float(error)
 
 
-@pytest.mark.parametrize("rtf, plan_seconds", [(4.0, None), (0.25, 3.0)])
+@pytest.mark.parametrize("rtf, plan_seconds", [(4.0, None), (0.25, 3.0), (20.0, None)])
 def test_hand_started_nodes_fly_the_plan_at_the_sims_real_time_factor(procs, rtf, plan_seconds):
     """`evtol-sim-node --ros-args -p real_time_factor:=RTF` and `evtol-planner-node` at its
     defaults: the stream follows the sim's clock, and the flight follows the plan within 1 m
-    and 1 % of its speed, over the whole plan at 4×, over its first 3 s at 0.25× (12 s of wall
-    time). No stream lag or lead is reported. (At 20× it flew within 0.56 m here but 15.9 m
-    off in a CI run: not asserted.)"""
+    and 1 % of its speed, over the whole plan at 4× and 20×, over its first 3 s at 0.25× (12 s
+    of wall time). No stream lag or lead is reported."""
     plan, states, statuses = _fly_by_hand(procs, ["-p", f"real_time_factor:={rtf}"], [],
                                           wall_limit_s=60 + 20 / rtf, plan_seconds=plan_seconds)
     h_dev, error = _against_plan(plan, states)
