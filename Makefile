@@ -47,7 +47,7 @@ demo: $(STAMPS)/project
 	$(VENV)/bin/evtol-planner run --record recordings --name demo
 
 test: $(STAMPS)/project
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q --durations=15 tests
 
 clean:
 	rm -rf $(STAMPS) build $(VENV)
