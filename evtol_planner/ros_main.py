@@ -30,9 +30,10 @@ def run_node(make_node, program: str, threads: int = 1, args=None):
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except _rclpy.RCLError:
-        # SIGTERM shuts the context down under a running callback (e.g. a publish in a timer):
-        # that is a shutdown, not a failure
+    except RuntimeError:
+        # SIGINT or SIGTERM shuts the context down under a running callback or take (an
+        # RCLError from a publish in a timer; rclpy's "Unable to convert call argument" from a
+        # take of a message arriving then, seen once in CI): a shutdown, not a failure
         if node is not None and node.context.ok():
             raise
     except ConfigError as exc:
