@@ -44,6 +44,9 @@ def _start_recorder(folder):
     return proc
 
 
+SETTLE_S = 1.0    # after the publisher sees the recorder's subscription, before it publishes
+
+
 def _publish_states(node, count, rate_hz, during=None):
     """Publishes AircraftState with time_s = index at rate_hz (reliable, depth 1000) once the
     recorder has subscribed, and waits until the recorder has acknowledged every message.
@@ -58,6 +61,10 @@ def _publish_states(node, count, rate_hz, during=None):
     while pub.get_subscription_count() < 1 and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.1)
     assert pub.get_subscription_count() >= 1, "recorder did not subscribe"
+    # DDS can complete the recorder's side of the match after this side's (a loaded machine:
+    # the first 20 messages, 50 ms, were lost once), and a volatile reader gets nothing sent
+    # before it matched
+    time.sleep(SETTLE_S)
     t0 = time.monotonic()
     for i in range(count):
         target = t0 + i / rate_hz
