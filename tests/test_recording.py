@@ -44,7 +44,8 @@ def _start_recorder(folder):
     return proc
 
 
-SETTLE_S = 1.0    # after the publisher sees the recorder's subscription, before it publishes
+# DDS can match on the recorder's side later than on this one (20 of 2000 states lost once)
+SETTLE_S = 1.0    # s after the publisher sees the recorder's subscription, before it publishes
 
 
 def _publish_states(node, count, rate_hz, during=None):
@@ -61,9 +62,6 @@ def _publish_states(node, count, rate_hz, during=None):
     while pub.get_subscription_count() < 1 and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.1)
     assert pub.get_subscription_count() >= 1, "recorder did not subscribe"
-    # DDS can complete the recorder's side of the match after this side's (a loaded machine:
-    # the first 20 messages, 50 ms, were lost once), and a volatile reader gets nothing sent
-    # before it matched
     time.sleep(SETTLE_S)
     t0 = time.monotonic()
     for i in range(count):
