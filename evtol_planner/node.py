@@ -280,8 +280,8 @@ class PlannerNode(Node):
     # -- execution: the guidance policy's setpoints in real time -------------------------------
     def start_execution(self, guidance):
         with self.stream_lock:
-            self._stream_t, self._last_sent_s, self._check_anchor = 0.0, None, True
-            self.execution = (guidance, time.monotonic())
+            self._begin_stream(guidance)
+            self._check_anchor = True
         self.get_logger().info(f"executing plan ({guidance.end_s:.2f} s, {guidance.config.mode})")
         # plan time 0 goes out now: the sim anchors the plan's start on the stream's first
         # setpoint, so it must not be the timer's first tick up to one period later
@@ -377,9 +377,13 @@ class PlannerNode(Node):
                 return
             self.get_logger().warning(f"the sim missed the first {missed_s:.2f} s of the stream: "
                                       "streaming again from plan time 0")
-            self._stream_t, self._last_sent_s = 0.0, None
-            self.execution = (self.execution[0], time.monotonic())
+            self._begin_stream(self.execution[0])
             self._stream_setpoints()
+
+    def _begin_stream(self, guidance):
+        """The stream of ``guidance`` from plan time 0, its clock from now (under stream_lock)."""
+        self._stream_t, self._last_sent_s = 0.0, None
+        self.execution = (guidance, time.monotonic())
 
     def _sim_listening(self) -> bool:
         """Whether a subscriber other than a recorder is matched to the setpoint stream. The sim
