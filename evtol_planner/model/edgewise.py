@@ -120,11 +120,11 @@ def _axial_start(rotor, geom, omega, axial):
     return np.where(exists, u_x - vx, 0.0), np.where(exists, u_theta, 0.0), exists
 
 
-def _newton(v, u_theta, solving, om, vx, ve, rotor, geom, psi, inflow, scale):
+def _newton(v, u_theta, solving, om, vx, ve, rotor, geom, psi, inflow, scale, iterations=NEWTON_ITERATIONS):
     """Damped Newton on both balances of every station in ``solving`` (a forward-difference
     Jacobian, 2 × 2 per station); → (v, u_θ, balances met)."""
     met = ~solving
-    for _ in range(NEWTON_ITERATIONS):
+    for _ in range(iterations):
         f1, f2, _ = _balances(v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
         met = ~solving | (np.maximum(np.abs(f1), np.abs(f2)) / scale < NEWTON_TOLERANCE)
         if np.all(met):
@@ -193,3 +193,44 @@ def edgewise_rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_sp
     return EdgewiseLoads(thrust_n=thrust, torque_nm=torque, power_w=torque * omega,
                          h_force_n=rho * np.sum(h_be * w, axis=-1), induced_velocity_m_s=induced,
                          converged=np.all(met, axis=-1), inflow=(v, u_theta))
+
+
+def edgewise_loads_march(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_columns_m_s, radius_m=None,
+                         substeps=2, iterations=12):
+    """Loads at ρ = 1 along a march in V_e: the points (Ω, V_x) (1-D arrays) at each edgewise
+    speed of ``edgewise_columns_m_s`` (columns × points, the first column 0: the axial BEM),
+    every column solved by Newton from the previous one's inflow through ``substeps`` equal
+    steps, at most ``iterations`` each (the continuation of ``edgewise_rotor_loads`` shared
+    by a whole table, rotor_map_2d.py). A point whose balances are not met in a column
+    restarts the next one from its last converged inflow. → EdgewiseLoads per column."""
+    omega = np.asarray(omega_rad_s, dtype=float)
+    axial = np.asarray(axial_speed_m_s, dtype=float)
+    columns = np.asarray(edgewise_columns_m_s, dtype=float)
+    geom = station_geometry(rotor, radius_m)
+    psi = azimuths_rad()
+    v, u_theta, momentum = _axial_start(rotor, geom, omega, axial)
+    tip_speed = aerodynamic_speed_rad_s(omega) * geom.radius
+    om, vx = omega[..., None], axial[..., None]
+    good_v, good_t = v.copy(), u_theta.copy()
+    out, previous = [], np.zeros_like(omega)
+    for column in columns:
+        ve = column[..., None]
+        scale = (tip_speed[..., None] ** 2 + vx**2 + ve**2) * geom.chord
+        solving = momentum & (ve != 0)
+        met = ~solving
+        for k in range(1, substeps + 1):
+            target = previous[..., None] + (ve - previous[..., None]) * (k / substeps)
+            v, u_theta, met = _newton(v, u_theta, solving, om, vx, target, rotor, geom, psi, "drees", scale,
+                                      iterations)
+        ok = np.all(met, axis=-1, keepdims=True)
+        good_v, good_t = np.where(ok, v, good_v), np.where(ok, u_theta, good_t)
+        v, u_theta = good_v.copy(), good_t.copy()
+        _, _, (thrust_be, torque_be, h_be) = _balances(v, u_theta, om, vx, ve, rotor, geom, psi)
+        w = geom.weight
+        out.append(EdgewiseLoads(thrust_n=np.sum(thrust_be * w, axis=-1), torque_nm=np.sum(torque_be * w, axis=-1),
+                                 power_w=np.sum(torque_be * w, axis=-1) * omega,
+                                 h_force_n=np.sum(h_be * w, axis=-1),
+                                 induced_velocity_m_s=np.sum(v * 2.0 * np.pi * geom.r * w, axis=-1)
+                                 / (np.pi * geom.radius**2), converged=ok[..., 0]))
+        previous = column
+    return out

@@ -21,16 +21,23 @@ from .atmosphere import density_kg_m3
 from .backend import CASADI
 from .bem import aerodynamic_speed_rad_s, inflow_residual, integrate_loads, station_geometry, station_loads
 from .environment import VECTOR_FIELDS as ENVIRONMENT_FIELDS
-from .dynamics import RotorForces, rotor_axial_speeds_m_s, state_derivative
+from .dynamics import RotorForces, rotor_axial_speeds_m_s, rotor_edgewise_speeds_m_s, state_derivative
 from .wind import air_relative_velocity_m_s
 from .rotor_map import (advance_angle_rad, reference_speed_squared_m2_s2, thrust_from_coefficient_n,
                         torque_from_coefficient_nm)
+from .rotor_map_2d import TAYLOR_TERMS, edgewise_angle_rad, edgewise_reference_speed_squared_m2_s2
 
 BEM_NODE_OUTPUTS = ("xdot", "power", "residual", "alpha", "lift", "thrust", "torque", "total_power",
                     "electrical_power")
 MAP_NODE_OUTPUTS = ("xdot", "power", "alpha", "lift", "thrust", "torque", "total_power", "upper_power",
                     "electrical_power")
 MAP_DATA_ROWS = 10   # per rotor: ψ0, then value, slope, curvature of c_T, c_Q and c_Q⁺
+MAP_2D_DATA_ROWS = 2 + 4 * len(TAYLOR_TERMS)   # edgewise flow: ψ0, χ0, then c_T, c_Q, c_Q⁺, c_H's terms
+
+
+def map_data_rows(aircraft) -> int:
+    """Rows of point data per rotor: the axial maps' or the edgewise maps' (rotor_map_2d.py)."""
+    return MAP_2D_DATA_ROWS if aircraft.rotor_flow == "edgewise" else MAP_DATA_ROWS
 
 
 def rotor_groups(aircraft):
@@ -40,12 +47,12 @@ def rotor_groups(aircraft):
             (aircraft.cruise_rotor, slice(2 * n_l, 2 * n_l + n_c)))
 
 
-def _dynamics_outputs(aircraft, x, p, thrusts, powers, elevator, air=None):
+def _dynamics_outputs(aircraft, x, p, thrusts, powers, elevator, air=None, h_forces=(0.0, 0.0, 0.0)):
     """ẋ (eqs 1–6 with eqs 19–21), α, L, the total shaft power (eq 24) and the power taken
     from the battery (powertrain.py; the shaft power without one) from one rotor of each
-    group's thrust and power (``air``: the air-relative body velocity, None in still air;
-    ``elevator``: δ_e, which only an aircraft with a tail feels, pitch.py)."""
-    forces = RotorForces(*thrusts, *powers)
+    group's thrust, power and H-force (``air``: the air-relative body velocity, None in still
+    air; ``elevator``: δ_e, which only an aircraft with a tail feels, pitch.py)."""
+    forces = RotorForces(*thrusts, *powers, *h_forces)
     xdot, extras = state_derivative(aircraft, [x[i] for i in range(6)], forces, mass_kg=p[0], ops=CASADI,
                                     air_velocity_m_s=air, elevator_rad=elevator)
     return {"xdot": ca.vertcat(*xdot), "alpha": extras["alpha_rad"], "lift": extras["lift_n"],
@@ -103,38 +110,61 @@ def bem_node_function(aircraft, polar_pieces=False, environment=False) -> ca.Fun
     return ca.Function("bem_node", list(inputs.values()), values, list(inputs), list(BEM_NODE_OUTPUTS))
 
 
+def _taylor(terms, d_psi, d_chi):
+    """The second-order Taylor model of one coefficient from its TAYLOR_TERMS values."""
+    v, v_p, v_c, v_pp, v_pc, v_cc = terms
+    return v + d_psi * (v_p + 0.5 * d_psi * v_pp + d_chi * v_pc) + d_chi * (v_c + 0.5 * d_chi * v_cc)
+
+
 def map_node_function(aircraft, maps=None) -> ca.Function:
     """(state, omega[3], p = [mass, R_lift, R_cruise], elevator, q = map data) → MAP_NODE_OUTPUTS: the
-    model at one point with every rotor from its map (rotor_map.py), T = ρs²πR² c_T(ψ),
-    Q = ρs²πR³ c_Q(ψ), P = QΩ, and P⁺ = Ω ρs²πR³ c_Q⁺(ψ) ≥ P (``upper_power``, what the power
-    limits hold on). The coefficients enter as second-order Taylor models about ψ0 (q,
-    MAP_DATA_ROWS per rotor, ``map_data_function``): exact value, slope and curvature at the
-    current iterate, and a polynomial to differentiate. With ``maps`` (front, rear, cruise
-    RotorMap) the splines themselves are called instead and there is no q (the paper's march:
-    one symbolic graph)."""
+    model at one point with every rotor from its map, T = ρs²πR² c_T(ψ), Q = ρs²πR³ c_Q(ψ),
+    P = QΩ, and P⁺ = Ω ρs²πR³ c_Q⁺(ψ) ≥ P (``upper_power``, what the power limits hold on)
+    (rotor_map.py); in edgewise flow (``aircraft.rotor_flow``) the same over (ψ, χ) with s_e
+    and the H-forces in eqs 1–2 (rotor_map_2d.py). The coefficients enter as second-order
+    Taylor models about (ψ0, χ0) (q, ``map_data_rows`` per rotor, ``map_data_function``):
+    exact value, slope and curvature at the current iterate, and a polynomial to
+    differentiate. With ``maps`` (front, rear, cruise) the splines themselves are called
+    instead and there is no q (the paper's march: one symbolic graph)."""
+    edgewise = aircraft.rotor_flow == "edgewise"
+    rows = map_data_rows(aircraft)
     x, omega, p = ca.SX.sym("state", 6), ca.SX.sym("omega", 3), ca.SX.sym("p", 3)
     elevator = ca.SX.sym("elevator")
-    q = ca.SX.sym("q", MAP_DATA_ROWS * 3) if maps is None else None
+    q = ca.SX.sym("q", rows * 3) if maps is None else None
     rho = density_kg_m3(x[5], CASADI)
     axial = rotor_axial_speeds_m_s(x[0], x[1])
+    along = rotor_edgewise_speeds_m_s(x[0], x[1])
     radius = (p[1], p[1], p[2])
-    thrusts, torques, powers, upper_powers = [], [], [], []
+    thrusts, torques, powers, upper_powers, h_forces = [], [], [], [], []
     for i in range(3):
         psi = advance_angle_rad(omega[i], axial[i], radius[i], CASADI)
-        if maps is None:
-            psi0, *data = (q[MAP_DATA_ROWS * i + j] for j in range(MAP_DATA_ROWS))
-            d = psi - psi0
-            c_thrust, c_torque, c_torque_upper = (v + d * (v1 + 0.5 * d * v2) for v, v1, v2 in
-                                                  (data[0:3], data[3:6], data[6:9]))
+        if edgewise:
+            chi = edgewise_angle_rad(omega[i], axial[i], along[i], radius[i], CASADI)
+            s2 = edgewise_reference_speed_squared_m2_s2(omega[i], axial[i], along[i], radius[i], CASADI)
+            if maps is None:
+                data = [q[rows * i + j] for j in range(rows)]
+                n = len(TAYLOR_TERMS)
+                c_thrust, c_torque, c_torque_upper, c_h = (
+                    _taylor(data[2 + n * k:2 + n * (k + 1)], psi - data[0], chi - data[1]) for k in range(4))
+            else:
+                c_thrust, c_torque, c_torque_upper, c_h = maps[i].casadi_function()(psi, chi)
+            h_forces.append(thrust_from_coefficient_n(c_h, rho, s2, radius[i]))    # H = ρs²πR² c_H
         else:
-            c_thrust, c_torque, c_torque_upper = maps[i].casadi_function()(psi)
-        s2 = reference_speed_squared_m2_s2(omega[i], axial[i], radius[i], CASADI)
+            s2 = reference_speed_squared_m2_s2(omega[i], axial[i], radius[i], CASADI)
+            if maps is None:
+                psi0, *data = (q[rows * i + j] for j in range(rows))
+                d = psi - psi0
+                c_thrust, c_torque, c_torque_upper = (v + d * (v1 + 0.5 * d * v2) for v, v1, v2 in
+                                                      (data[0:3], data[3:6], data[6:9]))
+            else:
+                c_thrust, c_torque, c_torque_upper = maps[i].casadi_function()(psi)
+            h_forces.append(0.0)
         torque = torque_from_coefficient_nm(c_torque, rho, s2, radius[i])
         thrusts.append(thrust_from_coefficient_n(c_thrust, rho, s2, radius[i]))
         torques.append(torque)
         powers.append(torque * omega[i])     # P = QΩ
         upper_powers.append(torque_from_coefficient_nm(c_torque_upper, rho, s2, radius[i]) * omega[i])
-    out = _dynamics_outputs(aircraft, x, p, thrusts, powers, elevator)
+    out = _dynamics_outputs(aircraft, x, p, thrusts, powers, elevator, h_forces=h_forces)
     out.update(power=ca.vertcat(*powers), thrust=ca.vertcat(*thrusts), torque=ca.vertcat(*torques),
                upper_power=ca.vertcat(*upper_powers))
     inputs = {"state": x, "omega": omega, "p": p, "elevator": elevator, **({"q": q} if q is not None else {})}
@@ -142,17 +172,23 @@ def map_node_function(aircraft, maps=None) -> ca.Function:
                        list(MAP_NODE_OUTPUTS))
 
 
-def map_data_function(maps) -> ca.Function:
+def map_data_function(maps, edgewise=False) -> ca.Function:
     """(state, omega[3], p = [mass, R_lift, R_cruise]) → q, ``map_node_function``'s point data
-    (MAP_DATA_ROWS per rotor) at the point's own advance angles: ψ0, then each spline's value,
-    slope and curvature there (``RotorMap.taylor_function``). ``maps``: the front, rear and
-    cruise RotorMaps of the radii p[1], p[2]."""
+    (``map_data_rows`` per rotor) at the point's own angles: ψ0 (and χ0 in edgewise flow),
+    then each spline's value and derivatives there (``RotorMap.taylor_function``,
+    ``EdgewiseRotorMap.taylor_function``). ``maps``: the front, rear and cruise maps of the
+    radii p[1], p[2]."""
     x, omega, p = ca.SX.sym("state", 6), ca.SX.sym("omega", 3), ca.SX.sym("p", 3)
     axial = rotor_axial_speeds_m_s(x[0], x[1])
+    along = rotor_edgewise_speeds_m_s(x[0], x[1])
     radius = (p[1], p[1], p[2])
     rows = []
     for i in range(3):
         psi = advance_angle_rad(omega[i], axial[i], radius[i], CASADI)
-        rows += [psi, *maps[i].taylor_function()(psi)]
+        if edgewise:
+            chi = edgewise_angle_rad(omega[i], axial[i], along[i], radius[i], CASADI)
+            rows += [psi, chi, *maps[i].taylor_function()(psi, chi)]
+        else:
+            rows += [psi, *maps[i].taylor_function()(psi)]
     return ca.Function("map_data", [x, omega, p], [ca.vertcat(*rows)], ["state", "omega", "p"], ["q"])
 

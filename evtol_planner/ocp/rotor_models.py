@@ -1,5 +1,6 @@
 """How the NLP evaluates the rotors: the rotor map (model/rotor_map.py), the BEM reduced
-exactly to c_T(ψ), c_Q(ψ) per rotor geometry and radius. The NLP has no inflow variables; the
+exactly to c_T(ψ), c_Q(ψ) per rotor geometry and radius, or in edgewise flow its 2-D map over
+(ψ, χ) with the H-force (model/rotor_map_2d.py). The NLP has no inflow variables; the
 simulator and every re-simulation still solve the full BEM at every station."""
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import casadi as ca
 
 from ..compiled import compiled
 from ..model.rotor_map import rotor_map
-from ..model.symbolic import MAP_DATA_ROWS, map_data_function, map_node_function
+from ..model.rotor_map_2d import edgewise_rotor_map
+from ..model.symbolic import map_data_function, map_data_rows, map_node_function
 
 
 class RotorMapModel:
@@ -20,13 +22,15 @@ class RotorMapModel:
 
     def __init__(self, aircraft):
         self.aircraft = aircraft
-        lift = rotor_map(aircraft.lift_rotor)
-        self.maps = (lift, lift, rotor_map(aircraft.cruise_rotor))   # front, rear, cruise
+        edgewise = aircraft.rotor_flow == "edgewise"
+        make = edgewise_rotor_map if edgewise else rotor_map
+        lift = make(aircraft.lift_rotor)
+        self.maps = (lift, lift, make(aircraft.cruise_rotor))   # front, rear, cruise
         self.node = map_node_function(aircraft)
         self.spline_node = map_node_function(aircraft, self.maps)
-        data = map_data_function(self.maps)
-        self.data = compiled([data, *_held_derivatives(data)], "map_data")[0]
-        self.data_rows = MAP_DATA_ROWS * 3
+        data = map_data_function(self.maps, edgewise)
+        self.data = compiled([data, *_held_derivatives(data)], "map_data_2d" if edgewise else "map_data")[0]
+        self.data_rows = map_data_rows(aircraft) * 3
 
     @property
     def radii_m(self) -> tuple:

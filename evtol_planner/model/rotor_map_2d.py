@@ -1,0 +1,237 @@
+"""Rotor maps in edgewise flow: the azimuthal BEM of ``edgewise.py`` reduced, exactly, to
+functions of two angles.
+
+The edgewise BEM is homogeneous in (V_x, V_e, Ω_a R) as the axial one is (rotor_map.py): the
+polar has no Reynolds or Mach number, Drees's coefficients depend on μ and the wake skew, and
+every balance scales with the square of the speeds. With the advance angle ψ of rotor_map.py,
+the edgewise angle χ and the reference speed s_e,
+
+    ψ = atan2(V_x, Ω_a R),   χ = atan2(V_e, √(V_x² + (Ω_a R)²)),   s_e² = V_x² + V_e² + (Ω_a R)²,
+
+    T = ρ s_e² πR² c_T(ψ, χ),   Q = ρ s_e² πR³ c_Q(ψ, χ),   H = ρ s_e² πR² c_H(ψ, χ),
+
+χ ∈ (−π/2, π/2) signed with V_e: c_T and c_Q are even in χ and c_H is odd (the H-force runs
+with the edgewise stream, edgewise.py). At χ = 0, s_e = s and the map is the axial one.
+
+The fit is the axial map plus an increment: c_T(ψ, χ) = c_T¹(ψ) + Δc_T(ψ, χ) (c_Q alike,
+c_Q⁺ = c_Q⁺¹ + Δc_Q for the power limits, c_H = Δc_H). Δ is tabulated from the edgewise BEM
+(``edgewise.edgewise_loads_march``) on a ψ × χ grid, least-squares fitted along ψ per χ column
+(cubic, on coarser knots than the axial map's), then interpolated along χ over the grid
+mirrored to −χ (cubic): a tensor-product cubic spline, C². Its χ = 0 column is zero, so
+Δ(ψ, 0) = 0 to rounding and the map reduces to the axial one (test_rotor_map_2d.py, 1e-9).
+Where the annulus balances have no converged solution (the vortex-ring state: descent at
+small χ), the table is interpolated along χ between the converged points of its ψ row.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..io import atomic_path, cache_dir
+from .backend import NUMPY
+from .bem import Rotor, aerodynamic_speed_rad_s
+from .edgewise import AZIMUTH_POINTS, DREES_MU_MAX, edgewise_loads_march
+from .rotor_map import PSI_LIMIT_RAD, RotorMap, _cache_key, rotor_map
+
+PSI_STEP_RAD = 0.01           # table along ψ
+PSI_KNOT_STEP_RAD = 0.03      # least-squares knots of Δ along ψ
+CHI_LIMIT_RAD = 1.5           # |χ| ≤ 1.5: V_e ≤ 14 √(V_x² + (Ω_a R)²); held beyond
+CHI_STEP_RAD = 0.05           # table and interpolation along χ
+MAP_2D_VERSION = 1            # part of the cache key: bump when the table's construction changes
+TAYLOR_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))   # ∂ψ^a ∂χ^b of each coefficient
+COEFFICIENTS = ("c_thrust", "c_torque", "c_torque_upper", "c_h_force")
+
+
+def edgewise_angle_rad(omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, radius_m, ops=NUMPY):
+    """χ = atan2(V_e, √(V_x² + (Ω_a R)²)): 0 in axial flow, → ±π/2 for a stopped rotor edgewise."""
+    base = ops.sqrt(axial_speed_m_s**2 + (aerodynamic_speed_rad_s(omega_rad_s, ops) * radius_m) ** 2)
+    return ops.arctan2(edgewise_speed_m_s, base)
+
+
+def edgewise_reference_speed_squared_m2_s2(omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, radius_m, ops=NUMPY):
+    """s_e² = V_x² + V_e² + (Ω_a R)², the speed the loads scale with."""
+    return axial_speed_m_s**2 + edgewise_speed_m_s**2 + (aerodynamic_speed_rad_s(omega_rad_s, ops) * radius_m) ** 2
+
+
+def tabulate_edgewise_coefficients(rotor: Rotor, radius_m: float, psi_rad, chi_rad):
+    """(c_T, c_Q, c_H, converged), each (χ, ψ), from the edgewise BEM at ρ = 1, marched in χ
+    from the axial BEM (χ_0 = 0) at Ω ≥ 4 rad/s, where Ω_a = Ω and the scaling is exact."""
+    psi, chi = np.asarray(psi_rad, dtype=float), np.asarray(chi_rad, dtype=float)
+    base = np.maximum(100.0, 4.0 * radius_m / np.cos(psi))        # √(V_x² + (ΩR)²)
+    omega, axial = base * np.cos(psi) / radius_m, base * np.sin(psi)
+    columns = edgewise_loads_march(rotor, omega, axial, base[None, :] * np.tan(chi)[:, None], radius_m=radius_m)
+    area = np.pi * radius_m**2
+    s2 = (base[None, :] / np.cos(chi)[:, None]) ** 2
+    c_t = np.array([c.thrust_n for c in columns]) / (s2 * area)
+    c_q = np.array([c.torque_nm for c in columns]) / (s2 * area * radius_m)
+    c_h = np.array([c.h_force_n for c in columns]) / (s2 * area)
+    return c_t, c_q, c_h, np.array([c.converged for c in columns])
+
+
+def _filled(values, converged, chi):
+    """Each ψ row's unconverged points interpolated along χ between its converged ones."""
+    out = values.copy()
+    for i in range(values.shape[1]):
+        ok = converged[:, i]
+        if not ok.all():
+            out[~ok, i] = np.interp(chi[~ok], chi[ok], values[ok, i])
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class EdgewiseRotorMap:
+    """c_T, c_Q, c_Q⁺ and c_H over (ψ, χ) of one rotor at tip radius ``radius_m``: the axial
+    map plus the tensor-product increment (module docstring)."""
+
+    axial: RotorMap
+    psi_rad: np.ndarray            # table grid along ψ
+    chi_rad: np.ndarray            # table grid along χ ≥ 0, from 0
+    thrust_coefficient: np.ndarray  # (χ, ψ)
+    torque_coefficient: np.ndarray
+    h_force_coefficient: np.ndarray
+    converged: np.ndarray
+    psi_knot_step_rad: float = PSI_KNOT_STEP_RAD
+    _increments: tuple = field(init=False, repr=False)   # (t_ψ, t_χ, {name: D (χ coef, ψ coef)})
+
+    @property
+    def radius_m(self) -> float:
+        return self.axial.radius_m
+
+    def __post_init__(self):
+        from scipy.interpolate import make_interp_spline, make_lsq_spline
+
+        psi, chi = self.psi_rad, self.chi_rad
+        step = self.psi_knot_step_rad
+        inner = np.arange(psi[0] + step, psi[-1] - 0.5 * step, step)
+        t_psi = np.concatenate([[psi[0]] * 4, inner, [psi[-1]] * 4])
+        mirrored = np.concatenate([-chi[:0:-1], chi])
+        increments = {}
+        for name, table, parity in (("c_thrust", self.thrust_coefficient, 1.0),
+                                    ("c_torque", self.torque_coefficient, 1.0),
+                                    ("c_h_force", self.h_force_coefficient, -1.0)):
+            filled = _filled(table, self.converged, chi)
+            delta = filled - filled[0] if parity > 0 else filled
+            delta[0] = 0.0
+            along_psi = make_lsq_spline(psi, delta.T, t_psi, k=3).c          # (ψ coef, χ)
+            both = np.concatenate([parity * along_psi[:, :0:-1], along_psi], axis=1)
+            spline = make_interp_spline(mirrored, both.T, k=3)               # along χ
+            increments[name] = spline.c
+        object.__setattr__(self, "_increments", (t_psi, spline.t, increments))
+
+    def _increment(self, name, psi, chi):
+        from scipy.interpolate import BSpline
+
+        t_psi, t_chi, d = self._increments
+        along_psi = BSpline(t_chi, d[name], 3, extrapolate=False)(chi)        # (n, ψ coef)
+        basis = BSpline.design_matrix(psi, t_psi, 3).toarray()
+        return np.sum(basis * along_psi, axis=-1)
+
+    def coefficients(self, psi_rad, chi_rad):
+        """(c_T, c_Q, c_H) of the fit at (ψ, χ) (clamped to the table)."""
+        psi = np.clip(np.atleast_1d(np.asarray(psi_rad, dtype=float)), self.psi_rad[0], self.psi_rad[-1])
+        chi = np.clip(np.atleast_1d(np.asarray(chi_rad, dtype=float)), -self.chi_rad[-1], self.chi_rad[-1])
+        psi, chi = np.broadcast_arrays(psi, chi)
+        shape = psi.shape
+        psi, chi = psi.ravel(), chi.ravel()
+        c_t, c_q = self.axial.coefficients(psi)
+        return tuple(v.reshape(shape) for v in (c_t + self._increment("c_thrust", psi, chi),
+                                                 c_q + self._increment("c_torque", psi, chi),
+                                                 self._increment("c_h_force", psi, chi)))
+
+    def _bspline(self, ca, name, x, a, b):
+        """∂ψ^a ∂χ^b Δ ``name`` at x = (ψ, χ) clamped, as casadi.bspline of the derivative spline."""
+        from scipy.interpolate import BSpline
+
+        t_psi, t_chi, d = self._increments
+        coef, tp, tc = d[name].T, t_psi, t_chi             # (ψ coef, χ coef)
+        if a:
+            s = BSpline(t_psi, coef, 3).derivative(a)
+            tp, coef = s.t, s.c[:len(s.t) - s.k - 1]
+        if b:
+            s = BSpline(t_chi, coef.T, 3).derivative(b)
+            tc, coef = s.t, s.c[:len(s.t) - s.k - 1].T
+        # casadi.bspline's coefficients: the first dimension varies fastest
+        flat = ca.DM(np.asarray(coef).ravel(order="F")).T
+        return ca.bspline(x, flat, [list(tp), list(tc)], [3 - a, 3 - b], 1, {})
+
+    def taylor_function(self):
+        """(ψ, χ) → for c_T, c_Q, c_Q⁺ and c_H in turn, the value and the derivatives of
+        TAYLOR_TERMS at (ψ, χ) (clamped to the table; a derivative is 0 along a direction
+        outside it, where the value is held). The optimizer's point data (model.symbolic)."""
+        cached = getattr(self, "_taylor_function", None)
+        if cached is None:
+            import casadi as ca
+
+            psi, chi = ca.MX.sym("psi"), ca.MX.sym("chi")
+            lo, hi, top = float(self.psi_rad[0]), float(self.psi_rad[-1]), float(self.chi_rad[-1])
+            x = ca.vertcat(ca.fmin(ca.fmax(psi, lo), hi), ca.fmin(ca.fmax(chi, -top), top))
+            inside = ((psi >= lo) * (psi <= hi), (chi >= -top) * (chi <= top))
+            axial = self.axial.taylor_function()(psi)        # c_T, c_T', c_T'', c_Q…, c_Q⁺…
+            outs = []
+            for k, name in enumerate(COEFFICIENTS):
+                delta = "c_torque" if name == "c_torque_upper" else name
+                for a, b in TAYLOR_TERMS:
+                    value = self._bspline(ca, delta, x, a, b)
+                    value = value * (inside[0] if a else 1) * (inside[1] if b else 1)
+                    if k < 3 and b == 0:
+                        value = value + axial[3 * k + a]
+                    outs.append(value)
+            cached = ca.Function("rotor_map_2d_taylor", [psi, chi], outs, {"never_inline": True})
+            object.__setattr__(self, "_taylor_function", cached)
+        return cached
+
+    def casadi_function(self):
+        """(ψ, χ) → (c_T, c_Q, c_Q⁺, c_H), the values of ``taylor_function``."""
+        cached = getattr(self, "_casadi_function", None)
+        if cached is None:
+            import casadi as ca
+
+            psi, chi = ca.MX.sym("psi"), ca.MX.sym("chi")
+            values = self.taylor_function()(psi, chi)[::len(TAYLOR_TERMS)]
+            cached = ca.Function("rotor_map_2d", [psi, chi], values, ["psi", "chi"], list(COEFFICIENTS),
+                                 {"never_inline": True})
+            object.__setattr__(self, "_casadi_function", cached)
+        return cached
+
+
+def _cache_key_2d(rotor: Rotor, radius_m: float) -> str:
+    parts = [_cache_key(rotor, radius_m), repr((PSI_STEP_RAD, CHI_LIMIT_RAD, CHI_STEP_RAD, AZIMUTH_POINTS,
+                                                DREES_MU_MAX, MAP_2D_VERSION))]
+    return hashlib.sha256("".join(parts).encode()).hexdigest()[:20]
+
+
+_MAPS: dict = {}
+
+
+def edgewise_rotor_map(rotor: Rotor, radius_m: float | None = None) -> EdgewiseRotorMap:
+    """The edgewise map of ``rotor`` at tip radius ``radius_m`` (default its own): from
+    memory, else from the on-disk cache (``io.cache_dir``), else tabulated now (~30 s) and
+    cached (written atomically)."""
+    radius = float(rotor.radius_m if radius_m is None else radius_m)
+    key = _cache_key_2d(rotor, radius)
+    if key in _MAPS:
+        return _MAPS[key]
+    path = cache_dir() / f"rotor_map_2d_{key}.npz"
+    names = ("psi", "chi", "c_thrust", "c_torque", "c_h_force", "converged")
+    table = None
+    if path.exists() and os.environ.get("EVTOL_NO_MAP_CACHE") != "1":
+        try:
+            with np.load(path) as data:
+                table = tuple(data[n] for n in names)
+        except (OSError, ValueError, KeyError):
+            table = None     # unreadable: rebuild it
+    if table is None:
+        psi = np.linspace(-PSI_LIMIT_RAD, PSI_LIMIT_RAD, int(round(2 * PSI_LIMIT_RAD / PSI_STEP_RAD)) + 1)
+        chi = np.linspace(0.0, CHI_LIMIT_RAD, int(round(CHI_LIMIT_RAD / CHI_STEP_RAD)) + 1)
+        table = (psi, chi, *tabulate_edgewise_coefficients(rotor, radius, psi, chi))
+        try:
+            with atomic_path(path, suffix=".npz") as tmp:
+                np.savez(tmp, **dict(zip(names, table)))
+        except OSError:
+            pass             # a read-only cache only costs the rebuild next time
+    result = EdgewiseRotorMap(rotor_map(rotor, radius), *table)
+    _MAPS[key] = result
+    return result

@@ -1,0 +1,107 @@
+"""Edgewise rotor maps (model/rotor_map_2d.py): the scaling premise in two angles, the axial
+limit, the parities in χ, and the point data the optimizer differentiates. A coarse table
+(ψ every 0.05 rad, χ every 0.15 rad) keeps the tabulation to seconds; every property here
+holds for any table."""
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from evtol_planner.model.edgewise import edgewise_rotor_loads
+from evtol_planner.model.rotor_map import rotor_map
+from evtol_planner.model.rotor_map_2d import (EdgewiseRotorMap, edgewise_angle_rad,
+                                              edgewise_reference_speed_squared_m2_s2, tabulate_edgewise_coefficients)
+from evtol_planner.model.rotor_map import advance_angle_rad
+
+PSI = np.linspace(-1.55, 1.55, 63)
+CHI = np.linspace(0.0, 1.5, 11)
+
+
+@pytest.fixture(scope="module")
+def coarse_maps(request):
+    from evtol_planner.config import load_aircraft
+    ac = load_aircraft()
+    maps = {}
+    for rotor in (ac.lift_rotor, ac.cruise_rotor):
+        table = tabulate_edgewise_coefficients(rotor, rotor.radius_m, PSI, CHI)
+        maps[rotor.radius_m] = EdgewiseRotorMap(rotor_map(rotor), PSI, CHI, *table, psi_knot_step_rad=0.15)
+    return ac, maps
+
+
+@pytest.mark.parametrize("omega, axial, edgewise", [(110.0, 0.5, 12.0), (30.0, -1.0, 25.0), (160.0, 30.0, 2.0),
+                                                    (4.0, 2.0, 40.0)])
+def test_the_loads_scale_with_the_square_of_the_speed_at_fixed_angles(default_aircraft, omega, axial, edgewise):
+    """T = ρs_e²πR² c_T(ψ, χ), Q = ρs_e²πR³ c_Q, H = ρs_e²πR² c_H: the edgewise BEM at a flight
+    point equals the tabulation at that point's (ψ, χ) and another reference speed, to 1e-8."""
+    rotor = default_aircraft.lift_rotor if omega < 150 else default_aircraft.cruise_rotor
+    r, rho = rotor.radius_m, 1.1
+    psi = float(advance_angle_rad(omega, axial, r))
+    chi = float(edgewise_angle_rad(omega, axial, edgewise, r))
+    c_t, c_q, c_h, converged = tabulate_edgewise_coefficients(rotor, r, np.array([psi]), np.array([0.0, chi / 2, chi]))
+    loads = edgewise_rotor_loads(rotor, omega, axial, edgewise, rho)
+    assert converged[-1, 0] and loads.converged
+    s2 = edgewise_reference_speed_squared_m2_s2(omega, axial, edgewise, r)
+    for value, coefficient, length in ((loads.thrust_n, c_t, r**2), (loads.torque_nm, c_q, r**3),
+                                       (loads.h_force_n, c_h, r**2)):
+        assert float(value) == pytest.approx(rho * s2 * np.pi * length * coefficient[-1, 0], rel=1e-8, abs=1e-8)
+
+
+def test_at_zero_edgewise_angle_it_is_the_axial_map(coarse_maps):
+    """Δ(ψ, 0) = 0: c_T, c_Q of the axial map to 1e-12 over ψ, and no H-force."""
+    ac, maps = coarse_maps
+    psi = np.linspace(-1.5, 1.5, 301)
+    for m in maps.values():
+        c_t, c_q, c_h = m.coefficients(psi, 0.0)
+        a_t, a_q = m.axial.coefficients(psi)
+        assert np.abs(c_t - a_t).max() <= 1e-12 and np.abs(c_q - a_q).max() <= 1e-12
+        assert np.abs(c_h).max() <= 1e-14
+
+
+def test_thrust_and_torque_are_even_and_the_h_force_odd_in_the_edgewise_angle(coarse_maps):
+    _, maps = coarse_maps
+    psi, chi = np.meshgrid(np.linspace(-1.0, 1.0, 21), np.linspace(0.02, 1.4, 15))
+    for m in maps.values():
+        plus, minus = m.coefficients(psi, chi), m.coefficients(psi, -chi)
+        for a, b, sign in zip(plus, minus, (1, 1, -1)):
+            assert np.abs(a - sign * b).max() <= 1e-12 * np.abs(a).max()
+        # the lift rotor's H-force is the rotor's drag: along the stream, growing with χ at hover ψ
+    lift = maps[min(maps)]
+    h = lift.coefficients(np.zeros(5), np.array([0.05, 0.1, 0.2, 0.3, 0.45]))[2]
+    assert np.all(h > 0) and np.all(np.diff(h) > 0)
+
+
+def test_the_edgewise_point_data_node_has_the_spline_nodes_values_and_derivatives(coarse_maps, monkeypatch):
+    """As for the axial maps (test_rotor_map.py): the node on point data (ψ0, χ0 and each
+    coefficient's value and first and second derivatives, compiled, held when differentiated)
+    and the node that calls the 2-D splines in its graph agree in values, Jacobian and
+    Hessian to 1e-9, in hover, in the lift rotors' edgewise flight and at incidence; and at zero
+    edgewise speed (hover: u = w = 0) the edgewise node is the axial node to 1e-9."""
+    from evtol_planner.ocp import rotor_models
+    ac, maps = coarse_maps
+    monkeypatch.setattr(rotor_models, "edgewise_rotor_map", lambda rotor: maps[rotor.radius_m])
+    edge_ac = dataclasses.replace(ac, rotor_flow="edgewise")
+    model, axial_model = rotor_models.RotorMapModel(edge_ac), rotor_models.RotorMapModel(ac)
+    p = [ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m]
+    x, om, q = ca.SX.sym("x", 6), ca.SX.sym("om", 3), ca.SX.sym("q", model.data_rows)
+    v = ca.vertcat(x, om)
+
+    def derivatives(out):
+        y = ca.vertcat(out["xdot"], out["power"], out["upper_power"], out["thrust"])
+        return [y, ca.jacobian(y, v), ca.hessian(ca.sum1(y), v)[0]]
+    taylor = ca.Function("t", [x, om, q], derivatives(model.node(state=x, omega=om, p=p, q=q, elevator=0)))
+    spline = ca.Function("s", [x, om], derivatives(model.spline_node(state=x, omega=om, p=p, elevator=0)))
+    for state, omega in (([20.0, -1.5, 0.05, 0.01, 80.0, 300.0], [60.0, 45.0, 110.0]),
+                         ([8.0, 0.6, 0.02, 0.0, 10.0, 300.0], [100.0, 98.0, 40.0]),
+                         ([40.0, 3.0, 0.1, 0.0, 400.0, 300.0], [3.0, 2.0, 150.0])):
+        for a, b in zip(taylor(state, omega, model.data(state, omega, p)), spline(state, omega)):
+            a, b = np.array(a), np.array(b)
+            assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
+        jac = ca.Function("j", [x, om], [ca.jacobian(model.data(x, om, p), v)])
+        assert np.abs(np.array(jac(state, omega))).max() == 0.0
+    hover, omega = [0.0, 0.0, 0.0, 0.0, 0.0, 300.0], [100.0, 102.0, 20.0]
+    edge = model.node(state=hover, omega=omega, p=p, q=model.data(hover, omega, p), elevator=0)
+    axial = axial_model.node(state=hover, omega=omega, p=p, q=axial_model.data(hover, omega, p), elevator=0)
+    for name in ("xdot", "power", "thrust", "torque", "upper_power"):
+        a, b = np.array(edge[name]), np.array(axial[name])
+        assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
