@@ -105,3 +105,23 @@ def test_the_edgewise_point_data_node_has_the_spline_nodes_values_and_derivative
     for name in ("xdot", "power", "thrust", "torque", "upper_power"):
         a, b = np.array(edge[name]), np.array(axial[name])
         assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
+
+
+def test_the_casadi_splines_are_the_fit(coarse_maps):
+    """The optimizer's 2-D splines (casadi.bspline of the increment and its derivative
+    splines) equal the numeric fit, and their first derivatives its central differences."""
+    _, maps = coarse_maps
+    points = [(-0.4, 0.1), (0.0, 0.3), (0.05, -0.7), (0.3, 1.2), (1.0, 0.02)]
+    for m in maps.values():
+        taylor = m.taylor_function()
+        for psi, chi in points:
+            out = [float(v) for v in taylor(psi, chi)]
+            values = m.coefficients(psi, chi)
+            for k, value in zip((0, 6, 18), values):       # c_T, c_Q, c_H (each 6 Taylor terms)
+                assert out[k] == pytest.approx(float(value), rel=1e-12, abs=1e-15)
+            h = 1e-6
+            for k, value in zip((0, 6, 18), range(3)):
+                d_psi = (m.coefficients(psi + h, chi)[value] - m.coefficients(psi - h, chi)[value]) / (2 * h)
+                d_chi = (m.coefficients(psi, chi + h)[value] - m.coefficients(psi, chi - h)[value]) / (2 * h)
+                assert out[k + 1] == pytest.approx(float(d_psi), rel=1e-5, abs=1e-9)
+                assert out[k + 2] == pytest.approx(float(d_chi), rel=1e-5, abs=1e-9)

@@ -15,8 +15,9 @@ wing:
                                  # is measured in benchmarks/model_terms.py; with it the closed loop
                                  # over ROS overshoots the final speed (docs/status.md, Open)
   incidence_rad: 0.1             # code (aefs)
-rotor_flow: axial                # "edgewise": the numeric model adds in-plane flow and H-forces (model/edgewise.py);
-                                 # the planner's maps and the simulator's kernel are axial (docs/model.md)
+rotor_flow: axial                # "edgewise": in-plane flow and H-forces in the numeric model (model/edgewise.py)
+                                 # and the planner's 2-D maps (model/rotor_map_2d.py); the simulator's compiled
+                                 # kernel is axial, so it then steps slower than real time (docs/model.md)
 lift_rotors_per_group: 4         # eqs 20-21
 front_arm_m: 1.0                 # code placeholder (NDARC: ~2.1-2.3 m)
 rear_arm_m: 1.0

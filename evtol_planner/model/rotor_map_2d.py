@@ -43,6 +43,7 @@ CHI_STEP_RAD = 0.05           # table and interpolation along χ
 MAP_2D_VERSION = 1            # part of the cache key: bump when the table's construction changes
 TAYLOR_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))   # ∂ψ^a ∂χ^b of each coefficient
 COEFFICIENTS = ("c_thrust", "c_torque", "c_torque_upper", "c_h_force")
+INCREMENTS = ("c_thrust", "c_torque", "c_h_force")                  # Δ splines (c_Q⁺ shares c_Q's)
 
 
 def edgewise_angle_rad(omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, radius_m, ops=NUMPY):
@@ -131,8 +132,8 @@ class EdgewiseRotorMap:
 
     def coefficients(self, psi_rad, chi_rad):
         """(c_T, c_Q, c_H) of the fit at (ψ, χ) (clamped to the table)."""
-        psi = np.clip(np.atleast_1d(np.asarray(psi_rad, dtype=float)), self.psi_rad[0], self.psi_rad[-1])
-        chi = np.clip(np.atleast_1d(np.asarray(chi_rad, dtype=float)), -self.chi_rad[-1], self.chi_rad[-1])
+        psi = np.clip(np.asarray(psi_rad, dtype=float), self.psi_rad[0], self.psi_rad[-1])
+        chi = np.clip(np.asarray(chi_rad, dtype=float), -self.chi_rad[-1], self.chi_rad[-1])
         psi, chi = np.broadcast_arrays(psi, chi)
         shape = psi.shape
         psi, chi = psi.ravel(), chi.ravel()
@@ -141,21 +142,25 @@ class EdgewiseRotorMap:
                                                  c_q + self._increment("c_torque", psi, chi),
                                                  self._increment("c_h_force", psi, chi)))
 
-    def _bspline(self, ca, name, x, a, b):
-        """∂ψ^a ∂χ^b Δ ``name`` at x = (ψ, χ) clamped, as casadi.bspline of the derivative spline."""
+    def _bspline(self, ca, x, a, b):
+        """∂ψ^a ∂χ^b of (Δc_T, Δc_Q, Δc_H) at x = (ψ, χ) clamped: one casadi.bspline of the three
+        derivative splines, which share their knots and degrees."""
         from scipy.interpolate import BSpline
 
         t_psi, t_chi, d = self._increments
-        coef, tp, tc = d[name].T, t_psi, t_chi             # (ψ coef, χ coef)
-        if a:
-            s = BSpline(t_psi, coef, 3).derivative(a)
-            tp, coef = s.t, s.c[:len(s.t) - s.k - 1]
-        if b:
-            s = BSpline(t_chi, coef.T, 3).derivative(b)
-            tc, coef = s.t, s.c[:len(s.t) - s.k - 1].T
-        # casadi.bspline's coefficients: the first dimension varies fastest
-        flat = ca.DM(np.asarray(coef).ravel(order="F")).T
-        return ca.bspline(x, flat, [list(tp), list(tc)], [3 - a, 3 - b], 1, {})
+        flats = []
+        for name in INCREMENTS:
+            coef, tp, tc = d[name].T, t_psi, t_chi             # (ψ coef, χ coef)
+            if a:
+                s = BSpline(t_psi, coef, 3).derivative(a)
+                tp, coef = s.t, s.c[:len(s.t) - s.k - 1]
+            if b:
+                s = BSpline(t_chi, coef.T, 3).derivative(b)
+                tc, coef = s.t, s.c[:len(s.t) - s.k - 1].T
+            flats.append(np.asarray(coef).ravel(order="F"))   # the first dimension varies fastest
+        # with m outputs, the output index varies fastest
+        coefficients = ca.DM(np.stack(flats, axis=-1).ravel()).T
+        return ca.vertsplit(ca.bspline(x, coefficients, [list(tp), list(tc)], [3 - a, 3 - b], len(INCREMENTS), {}))
 
     def taylor_function(self):
         """(ψ, χ) → for c_T, c_Q, c_Q⁺ and c_H in turn, the value and the derivatives of
@@ -170,12 +175,15 @@ class EdgewiseRotorMap:
             x = ca.vertcat(ca.fmin(ca.fmax(psi, lo), hi), ca.fmin(ca.fmax(chi, -top), top))
             inside = ((psi >= lo) * (psi <= hi), (chi >= -top) * (chi <= top))
             axial = self.axial.taylor_function()(psi)        # c_T, c_T', c_T'', c_Q…, c_Q⁺…
+            terms = {}
+            for a, b in TAYLOR_TERMS:
+                held = (inside[0] if a else 1) * (inside[1] if b else 1)
+                terms[a, b] = [value * held for value in self._bspline(ca, x, a, b)]
             outs = []
             for k, name in enumerate(COEFFICIENTS):
-                delta = "c_torque" if name == "c_torque_upper" else name
+                delta = INCREMENTS.index("c_torque" if name == "c_torque_upper" else name)
                 for a, b in TAYLOR_TERMS:
-                    value = self._bspline(ca, delta, x, a, b)
-                    value = value * (inside[0] if a else 1) * (inside[1] if b else 1)
+                    value = terms[a, b][delta]
                     if k < 3 and b == 0:
                         value = value + axial[3 * k + a]
                     outs.append(value)
