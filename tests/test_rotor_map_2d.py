@@ -1,7 +1,7 @@
 """Edgewise rotor maps (model/rotor_map_2d.py): the scaling premise in two angles, the axial
 limit, the parities in χ, and the point data the optimizer differentiates. A coarse table
-(ψ every 0.05 rad, χ every 0.15 rad) keeps the tabulation to seconds; every property here
-holds for any table."""
+(ψ every 0.025 rad, χ every 0.15 rad, knots every 0.075 rad) keeps the tabulation to seconds;
+every property here but the plan's holds for any table."""
 import dataclasses
 
 import casadi as ca
@@ -14,7 +14,7 @@ from evtol_planner.model.rotor_map_2d import (EdgewiseRotorMap, edgewise_angle_r
                                               edgewise_reference_speed_squared_m2_s2, tabulate_edgewise_coefficients)
 from evtol_planner.model.rotor_map import advance_angle_rad
 
-PSI = np.linspace(-1.55, 1.55, 63)
+PSI = np.linspace(-1.55, 1.55, 125)
 CHI = np.linspace(0.0, 1.5, 11)
 
 
@@ -25,7 +25,7 @@ def coarse_maps(request):
     maps = {}
     for rotor in (ac.lift_rotor, ac.cruise_rotor):
         table = tabulate_edgewise_coefficients(rotor, rotor.radius_m, PSI, CHI)
-        maps[rotor.radius_m] = EdgewiseRotorMap(rotor_map(rotor), PSI, CHI, *table, psi_knot_step_rad=0.15)
+        maps[rotor.radius_m] = EdgewiseRotorMap(rotor_map(rotor), PSI, CHI, *table, psi_knot_step_rad=0.075)
     return ac, maps
 
 
@@ -125,3 +125,21 @@ def test_the_casadi_splines_are_the_fit(coarse_maps):
                 d_chi = (m.coefficients(psi, chi + h)[value] - m.coefficients(psi, chi - h)[value]) / (2 * h)
                 assert out[k + 1] == pytest.approx(float(d_psi), rel=1e-5, abs=1e-9)
                 assert out[k + 2] == pytest.approx(float(d_chi), rel=1e-5, abs=1e-9)
+
+
+def test_a_plan_on_edgewise_maps_gains_from_translational_lift(coarse_maps, monkeypatch):
+    """The nominal request planned with the edgewise maps (the coarse table here: −3.6 %; −4.2 %
+    with the shipped one, benchmarks/edgewise_plan.py) solves and costs over 2 % less shaft
+    energy than on the axial maps, and its lift rotors turn slower at the same forward speed
+    (15 m/s): translational lift."""
+    from evtol_planner.ocp import rotor_models
+    from evtol_planner.ocp.cache import ProblemCache
+    from evtol_planner.request import PlanRequest
+    ac, maps = coarse_maps
+    monkeypatch.setattr(rotor_models, "edgewise_rotor_map", lambda rotor: maps[rotor.radius_m])
+    axial = ProblemCache(ac).solve(PlanRequest())
+    edge = ProblemCache(dataclasses.replace(ac, rotor_flow="edgewise")).solve(PlanRequest())
+    assert axial.success and edge.success
+    assert edge.energy_j < 0.98 * axial.energy_j
+    lift_at_15 = [sol.rotor_speed_rad_s[np.argmax(sol.states[:, 0] >= 15.0), 0] for sol in (axial, edge)]
+    assert lift_at_15[1] < lift_at_15[0]
