@@ -1,8 +1,8 @@
 """The nominal plan on edgewise rotor maps (model/rotor_map_2d.py), against the axial one.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/edgewise_plan.py [--out benchmarks/results/edgewise_plan_DATE]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/edgewise_plan.py [--config CONFIG.yaml] [--out benchmarks/results/edgewise_plan_DATE]
 
-In one process: the default aircraft planned with its axial maps (the baseline) and with
+In one process: the aircraft (default: the shipped default config) planned with its axial maps (the baseline) and with
 ``rotor_flow: edgewise`` (2-D maps over ψ and χ, the H-forces in eqs 1–2), each solved three
 times cold after its build (the figure is the median; the ratio is edgewise / axial). Then the
 edgewise optimum re-simulated through the full azimuthal BEM (edgewise.py, DOP853 rtol 1e-8),
@@ -52,17 +52,20 @@ def main():
     from evtol_planner.ocp.resimulate import compare, resimulate, schedule_from_plan
 
     ap = argparse.ArgumentParser()
+    ap.add_argument("--config", help="aircraft config (default: the shipped default)")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
-    axial = load_aircraft()
+    axial = load_aircraft(args.config)
     edgewise = dataclasses.replace(axial, rotor_flow="edgewise")
-    lines = []
+    lines = [f"aircraft: {axial.name}"]
     axial_plan, axial_s = _plan(axial, "axial maps (baseline)", lines)
     edge_plan, edge_s = _plan(edgewise, "edgewise maps", lines)
     lines.append(f"solve time edgewise / axial = {edge_s / axial_s:.2f}")
     for key, unit, scale in (("energy_j", "MJ", 1e-6), ("electrical_energy_j", "MJ", 1e-6), ("duration_s", "s", 1.0),
                              ("efficiency", "%", 100.0)):
         a, e = axial_plan[key], edge_plan[key]
+        if a is None:
+            continue          # no powertrain: shaft energy only
         lines.append(f"  {key}: {a * scale:.4f} -> {e * scale:.4f} {unit} ({100 * (e / a - 1):+.2f} %)")
     t0 = time.perf_counter()
     x0 = [edge_plan["states"][n][0] for n in ("u_m_s", "w_m_s", "theta_rad", "q_rad_s", "x_m", "h_m")]
