@@ -40,6 +40,8 @@ PSI_STEP_RAD = 0.01           # table along ψ
 PSI_KNOT_STEP_RAD = 0.03      # least-squares knots of Δ along ψ
 CHI_LIMIT_RAD = 1.5           # |χ| ≤ 1.5: V_e ≤ 14 √(V_x² + (Ω_a R)²); held beyond
 CHI_STEP_RAD = 0.05           # table and interpolation along χ
+TABLE_SUBSTEPS = 2            # Newton continuations per χ step of the table
+TABLE_NEWTON_ITERATIONS = 12  # at most, per continuation
 MAP_2D_VERSION = 1            # part of the cache key: bump when the table's construction changes
 TAYLOR_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))   # ∂ψ^a ∂χ^b of each coefficient
 COEFFICIENTS = ("c_thrust", "c_torque", "c_torque_upper", "c_h_force")
@@ -63,7 +65,8 @@ def tabulate_edgewise_coefficients(rotor: Rotor, radius_m: float, psi_rad, chi_r
     psi, chi = np.asarray(psi_rad, dtype=float), np.asarray(chi_rad, dtype=float)
     base = np.maximum(100.0, 4.0 * radius_m / np.cos(psi))        # √(V_x² + (ΩR)²)
     omega, axial = base * np.cos(psi) / radius_m, base * np.sin(psi)
-    columns = edgewise_loads_march(rotor, omega, axial, base[None, :] * np.tan(chi)[:, None], radius_m=radius_m)
+    columns = edgewise_loads_march(rotor, omega, axial, base[None, :] * np.tan(chi)[:, None], radius_m=radius_m,
+                                   substeps=TABLE_SUBSTEPS, iterations=TABLE_NEWTON_ITERATIONS)
     area = np.pi * radius_m**2
     s2 = (base[None, :] / np.cos(chi)[:, None]) ** 2
     c_t = np.array([c.thrust_n for c in columns]) / (s2 * area)
@@ -206,7 +209,8 @@ class EdgewiseRotorMap:
 
 
 def _cache_key_2d(rotor: Rotor, radius_m: float) -> str:
-    parts = [_cache_key(rotor, radius_m), repr((PSI_STEP_RAD, CHI_LIMIT_RAD, CHI_STEP_RAD, AZIMUTH_POINTS,
+    parts = [_cache_key(rotor, radius_m), repr((PSI_STEP_RAD, CHI_LIMIT_RAD, CHI_STEP_RAD,
+                                                TABLE_SUBSTEPS, TABLE_NEWTON_ITERATIONS, AZIMUTH_POINTS,
                                                 DREES_MU_MAX, MAP_2D_VERSION))]
     return hashlib.sha256("".join(parts).encode()).hexdigest()[:20]
 
