@@ -191,7 +191,8 @@ def test_two_aircraft_in_one_domain_fly_their_own_plans(tmp_path):
     1.5 s after the first, so the two streams' plan times differ by about that much at any
     instant: a sim that took the other's setpoints too would see its stream's plan time jump
     back and forth and re-anchor (sim_node.simulator.SetpointSchedule), and the plan time its
-    states report would go backwards."""
+    states report would go backwards (once is the planner's own logged restart of a stream the
+    sim anchored late, at the stream's start)."""
     import numpy as np
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -242,7 +243,16 @@ def test_two_aircraft_in_one_domain_fly_their_own_plans(tmp_path):
                     plans.append(msg)
         assert topics - {"/diagnostics"} and all(t.startswith(ns + "/") for t in topics - {"/diagnostics"}), topics
         assert plans and plans[-1].final_speed_m_s == pytest.approx(speed, rel=1e-3)
-        flown_times = np.array([s.plan_time_s for s in states if s.plan_time_s >= 0])
+        states = [s for s in states if s.plan_time_s >= 0]
+        flown_times = np.array([s.plan_time_s for s in states])
+        back = np.flatnonzero(np.diff(flown_times) <= 0)
+        if back.size:
+            # the one step back a stream may take: the planner's own restart, at the stream's
+            # first states, of a stream the sim anchored late (node.LATE_ANCHOR_S; DDS matched
+            # the sim's side late), and said so
+            log = (tmp_path / f"{ns[1:]}.log").read_text()
+            assert back.size == 1 and back[0] < 10 and "streaming again from plan time 0" in log, (ns, back)
+            states, flown_times = states[back[0] + 1:], flown_times[back[0] + 1:]
         assert len(flown_times) > 100 and np.all(np.diff(flown_times) > 0), ns      # one stream, never re-anchored
         h_dev, speed_error = _flown_against_plan(states, plans[-1], 3.0)
         assert h_dev < 0.2 and abs(speed_error) < 0.01, ns           # as the one-aircraft run's bounds
