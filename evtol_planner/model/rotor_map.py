@@ -201,6 +201,25 @@ def _cache_key(rotor: Rotor, radius_m: float) -> str:
 _MAPS: dict = {}
 
 
+def cached_table(path, names, build) -> tuple:
+    """The arrays ``names`` from the .npz at ``path`` (the on-disk cache), else ``build()``'s,
+    written there atomically (a read-only cache only costs the rebuild next time; an
+    unreadable file is rebuilt; EVTOL_NO_MAP_CACHE=1 skips the read)."""
+    if path.exists() and os.environ.get("EVTOL_NO_MAP_CACHE") != "1":
+        try:
+            with np.load(path) as data:
+                return tuple(data[n] for n in names)
+        except (OSError, ValueError, KeyError):
+            pass
+    table = build()
+    try:
+        with atomic_path(path, suffix=".npz") as tmp:
+            np.savez(tmp, **dict(zip(names, table)))
+    except OSError:
+        pass
+    return table
+
+
 def rotor_map(rotor: Rotor, radius_m: float | None = None) -> RotorMap:
     """The map of ``rotor`` at tip radius ``radius_m`` (default its own): from memory, else
     from the on-disk cache (``io.cache_dir``), else tabulated now (~0.5 s) and cached
@@ -209,23 +228,11 @@ def rotor_map(rotor: Rotor, radius_m: float | None = None) -> RotorMap:
     key = _cache_key(rotor, radius)
     if key in _MAPS:
         return _MAPS[key]
-    path = cache_dir() / f"rotor_map_{key}.npz"
-    table = None
-    if path.exists() and os.environ.get("EVTOL_NO_MAP_CACHE") != "1":
-        try:
-            with np.load(path) as data:
-                table = (data["psi"], data["c_thrust"], data["c_torque"])
-        except (OSError, ValueError, KeyError):
-            table = None     # unreadable: rebuild it
-    if table is None:
+
+    def build():
         psi = np.linspace(-PSI_LIMIT_RAD, PSI_LIMIT_RAD, int(round(2 * PSI_LIMIT_RAD / TABLE_STEP_RAD)) + 1)
-        c_t, c_q = tabulate_coefficients(rotor, radius, psi)
-        table = (psi, c_t, c_q)
-        try:
-            with atomic_path(path, suffix=".npz") as tmp:
-                np.savez(tmp, psi=psi, c_thrust=c_t, c_torque=c_q)
-        except OSError:
-            pass             # a read-only cache only costs the rebuild next time
+        return (psi, *tabulate_coefficients(rotor, radius, psi))
+    table = cached_table(cache_dir() / f"rotor_map_{key}.npz", ("psi", "c_thrust", "c_torque"), build)
     result = RotorMap(radius, *table)
     _MAPS[key] = result
     return result

@@ -25,16 +25,15 @@ small χ), the table is interpolated along χ between the converged points of it
 from __future__ import annotations
 
 import hashlib
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..io import atomic_path, cache_dir
+from ..io import cache_dir
 from .backend import NUMPY
 from .bem import Rotor, aerodynamic_speed_rad_s
 from .edgewise import AZIMUTH_POINTS, DREES_MU_MAX, edgewise_loads_march
-from .rotor_map import PSI_LIMIT_RAD, RotorMap, _cache_key, rotor_map
+from .rotor_map import PSI_LIMIT_RAD, RotorMap, _cache_key, cached_table, rotor_map
 
 PSI_STEP_RAD = 0.01           # table along ψ
 PSI_KNOT_STEP_RAD = 0.03      # least-squares knots of Δ along ψ
@@ -226,24 +225,13 @@ def edgewise_rotor_map(rotor: Rotor, radius_m: float | None = None) -> EdgewiseR
     key = _cache_key_2d(rotor, radius)
     if key in _MAPS:
         return _MAPS[key]
-    path = cache_dir() / f"rotor_map_2d_{key}.npz"
     names = ("psi", "chi", "c_thrust", "c_torque", "c_h_force", "converged")
-    table = None
-    if path.exists() and os.environ.get("EVTOL_NO_MAP_CACHE") != "1":
-        try:
-            with np.load(path) as data:
-                table = tuple(data[n] for n in names)
-        except (OSError, ValueError, KeyError):
-            table = None     # unreadable: rebuild it
-    if table is None:
+
+    def build():
         psi = np.linspace(-PSI_LIMIT_RAD, PSI_LIMIT_RAD, int(round(2 * PSI_LIMIT_RAD / PSI_STEP_RAD)) + 1)
         chi = np.linspace(0.0, CHI_LIMIT_RAD, int(round(CHI_LIMIT_RAD / CHI_STEP_RAD)) + 1)
-        table = (psi, chi, *tabulate_edgewise_coefficients(rotor, radius, psi, chi))
-        try:
-            with atomic_path(path, suffix=".npz") as tmp:
-                np.savez(tmp, **dict(zip(names, table)))
-        except OSError:
-            pass             # a read-only cache only costs the rebuild next time
+        return (psi, chi, *tabulate_edgewise_coefficients(rotor, radius, psi, chi))
+    table = cached_table(cache_dir() / f"rotor_map_2d_{key}.npz", names, build)
     result = EdgewiseRotorMap(rotor_map(rotor, radius), *table)
     _MAPS[key] = result
     return result
