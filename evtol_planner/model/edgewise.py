@@ -185,14 +185,19 @@ def edgewise_rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_sp
             target = ve if k == steps else base * np.tan(angle * (k / steps))
             v, u_theta, met_c = _newton(v, u_theta, solving, om, vx, target, rotor, geom, psi, inflow, scale)
         met = met | met_c
-    _, _, (thrust_be, torque_be, h_be) = _balances(v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
+    return _loads(v, u_theta, omega, vx, ve, rho, rotor, geom, psi, inflow, np.all(met, axis=-1))
+
+
+def _loads(v, u_theta, omega, vx, ve, rho, rotor, geom, psi, inflow, converged) -> EdgewiseLoads:
+    """The module docstring's outputs from the annulus unknowns (v, u_θ)."""
+    _, _, (thrust_be, torque_be, h_be) = _balances(v, u_theta, omega[..., None], vx, ve, rotor, geom, psi, inflow)
     w = geom.weight
     thrust = rho * np.sum(thrust_be * w, axis=-1)
     torque = rho * np.sum(torque_be * w, axis=-1)
     induced = np.sum(v * 2.0 * np.pi * geom.r * w, axis=-1) / (np.pi * geom.radius**2)
     return EdgewiseLoads(thrust_n=thrust, torque_nm=torque, power_w=torque * omega,
                          h_force_n=rho * np.sum(h_be * w, axis=-1), induced_velocity_m_s=induced,
-                         converged=np.all(met, axis=-1), inflow=(v, u_theta))
+                         converged=converged, inflow=(v, u_theta))
 
 
 def edgewise_loads_march(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_columns_m_s, radius_m=None,
@@ -225,12 +230,6 @@ def edgewise_loads_march(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_co
         ok = np.all(met, axis=-1, keepdims=True)
         good_v, good_t = np.where(ok, v, good_v), np.where(ok, u_theta, good_t)
         v, u_theta = good_v.copy(), good_t.copy()
-        _, _, (thrust_be, torque_be, h_be) = _balances(v, u_theta, om, vx, ve, rotor, geom, psi)
-        w = geom.weight
-        out.append(EdgewiseLoads(thrust_n=np.sum(thrust_be * w, axis=-1), torque_nm=np.sum(torque_be * w, axis=-1),
-                                 power_w=np.sum(torque_be * w, axis=-1) * omega,
-                                 h_force_n=np.sum(h_be * w, axis=-1),
-                                 induced_velocity_m_s=np.sum(v * 2.0 * np.pi * geom.r * w, axis=-1)
-                                 / (np.pi * geom.radius**2), converged=ok[..., 0]))
+        out.append(_loads(v, u_theta, omega, vx, ve, 1.0, rotor, geom, psi, "drees", ok[..., 0]))
         previous = column
     return out
