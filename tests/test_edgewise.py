@@ -139,3 +139,56 @@ def test_the_dynamics_carry_the_h_forces(default_aircraft):
     sim.set_rotor_speeds(sim.hover_speeds_rad_s)
     sim.step()
     assert np.all(np.isfinite(sim.sim.state))
+
+
+def _beaver():
+    """The Beaver propeller of Sinnige et al. 2019 and their Fig. 10 (tests/data/beaver)."""
+    from pathlib import Path
+
+    import yaml
+
+    from evtol_planner.config import rotor_from_dict
+    data_dir = Path(__file__).parent / "data" / "beaver"
+    rotor = rotor_from_dict(yaml.safe_load((data_dir / "beaver.yaml").read_text()), "beaver.yaml", data_dir)
+    return rotor, np.loadtxt(data_dir / "sinnige2019_fig10_ct.csv")
+
+
+def _beaver_ct(rotor, alpha_deg, pitch_offset_deg=0.0):
+    """CT = T/(ρn²D⁴) at J = 0.9, V = 40 m/s, the shaft at incidence α: V_x = V cos α, V_e = V sin α."""
+    rotor = dataclasses.replace(rotor, twist_rad=rotor.twist_rad + np.radians(pitch_offset_deg))
+    speed, rho, diameter = 40.0, 1.225, 2 * rotor.radius_m
+    n = speed / (0.9 * diameter)
+    alpha = np.radians(alpha_deg)
+    loads = edgewise_rotor_loads(rotor, 2 * np.pi * n, speed * np.cos(alpha), speed * np.sin(alpha), rho)
+    assert np.all(loads.converged)
+    return loads.thrust_n / (rho * n**2 * diameter**4)
+
+
+def test_a_propeller_at_incidence_against_sinnige_2019():
+    """Published data: the 4-bladed TU Delft Beaver propeller (D = 0.237 m, 23.9° at 0.75 R) at
+    J = 0.9 and 40 m/s, its axis at 0–20° to the stream (Sinnige et al. 2019, J. Aircraft
+    56(1), Fig. 10; geometry, polar and digitized data as in FLOWUnsteady, tests/data/beaver).
+    Bands (docs/model.md):
+    - the incidence effect as given: CT(α)/CT(0) within ±0.06 of the measured ratio
+      (measured −0.049…+0.012; the data rise 35 % to 20°, the model 32 %);
+    - with the blade angle set so that CT(0) is the measured 0.0541 (one collective offset,
+      −1.36°: at this lightly loaded J the axial BEM with one XFOIL polar is 41 % high as given,
+      and dCT/dβ = 0.0165 per degree), CT within ±10 % at every α (measured −3.3…+9.5 %).
+    Without the edgewise speed (the axial BEM at V cos α alone) the ratio reaches only 1.23 at
+    20°, 0.12 off: both bands on the ratio fail. Drees's and uniform inflow differ here by < 0.1 %: this propeller
+    at μ ≤ 0.1 does not tell them apart."""
+    from scipy.optimize import brentq
+
+    rotor, exp = _beaver()
+    alpha, measured = exp[:, 0], exp[:, 1]
+    ct = _beaver_ct(rotor, alpha)
+    ratio_error = ct / ct[0] - measured / measured[0]
+    print("ratio error", np.round(ratio_error, 3))
+    assert np.all(np.abs(ratio_error) <= 0.06), ratio_error
+    assert ct[-1] / ct[0] > 1.25                       # the rise itself, not a flat line within the band
+    ct0 = float(np.interp(0.0, alpha, measured))
+    offset = brentq(lambda o: float(_beaver_ct(rotor, 0.0, o)) - ct0, -3.0, 0.0, xtol=1e-6)
+    assert -1.5 < offset < -1.2, offset
+    error = _beaver_ct(rotor, alpha, offset) / measured - 1
+    print("offset", offset, "CT error", np.round(error, 3))
+    assert np.all(np.abs(error) <= 0.10), error
