@@ -192,3 +192,56 @@ def test_a_propeller_at_incidence_against_sinnige_2019():
     error = _beaver_ct(rotor, alpha, offset) / measured - 1
     print("offset", offset, "CT error", np.round(error, 3))
     assert np.all(np.abs(error) <= 0.10), error
+
+
+def test_the_loads_are_continuous_where_an_annulus_flow_reverses(default_aircraft):
+    """Where the lift rotors fly in the transition (ψ −0.05…0.01, χ 0.25–0.4) the inboard
+    annuli's mean axial flow u_x changes sign; Glauert's mass-flow speed U = √(V_e² + u_x²) is
+    continuous there (a signed U jumps by 2V_e). A slow rotor at μ ≈ 0.5 (Ω = 30 rad/s, V_e
+    18–32 m/s) has reverse flow on the retreating side inboard of r = V_e/Ω, where φ_ψ passes ±π;
+    α wrapped onto the periodic polar keeps the loads continuous. Both show in the thrust's
+    second difference over the sweep, relative to the thrust: measured ≤ 4.4e-3 and 1.6e-4; with
+    a signed U 3.6e-2…5.4e-2, and unwrapped 8e-3 with a point that does not converge."""
+    rotor = default_aircraft.lift_rotor
+    r = rotor.radius_m
+    psi = np.arange(-0.05, 0.0101, 0.0025)
+    base = 100.0
+    omega, axial = base * np.cos(psi) / r, base * np.sin(psi)
+    for chi in (0.25, 0.3, 0.4):
+        loads = edgewise_rotor_loads(rotor, omega, axial, base * np.tan(chi), RHO)
+        u_x = axial[:, None] + loads.inflow[0]
+        assert np.all(loads.converged)
+        assert np.any(u_x < 0) and np.any(u_x > 0)                # the sweep crosses u_x = 0
+        roughness = np.abs(np.diff(loads.thrust_n, 2)).max() / np.abs(loads.thrust_n).max()
+        assert roughness < 1e-2, (chi, roughness)
+    edgewise = np.linspace(18.0, 32.0, 29)
+    loads = edgewise_rotor_loads(rotor, 30.0, -1.0, edgewise, RHO)
+    assert np.all(loads.converged)
+    assert edgewise[0] / 30.0 > rotor.r_m[rotor.evaluated][0]     # reverse flow at the inboard stations
+    roughness = np.abs(np.diff(loads.thrust_n, 2)).max() / np.abs(loads.thrust_n).max()
+    assert roughness < 2e-3, roughness
+
+
+def test_near_axial_flow_every_solve_continues_from_the_axial_solution(default_aircraft):
+    """The cruise rotor early in the transition (Ω 109.3 rad/s, V_x 7.06 m/s, V_e −0.71 m/s) has
+    an annulus (r/R 0.33) with two solutions, v 17.9 and 10.2 m/s, 164 N of thrust apart; the
+    re-simulation, warm-started in time, reached the second while the maps' table holds the
+    first. Below WARM_START_MIN_ANGLE_RAD a start is therefore ignored: the loads are those of
+    the solve without it. Beyond (a lift rotor at χ 0.5) the start is used and converges."""
+    from evtol_planner.model.edgewise import WARM_START_MIN_ANGLE_RAD
+
+    rotor = default_aircraft.cruise_rotor
+    fresh = edgewise_rotor_loads(rotor, 109.3, 7.06, -0.712, RHO)
+    v, u_theta = fresh.inflow
+    assert 17.0 < v[3] < 19.0
+    other_root = v.copy()
+    other_root[3] = 10.2
+    other = edgewise_rotor_loads(rotor, 109.3, 7.06, -0.712, RHO, start=(other_root, u_theta))
+    assert other.thrust_n == fresh.thrust_n and np.all(other.inflow[0] == v)
+    lift = default_aircraft.lift_rotor
+    edgewise = 100.0 * np.tan(0.5)
+    assert 0.5 > WARM_START_MIN_ANGLE_RAD
+    base = edgewise_rotor_loads(lift, 100.0 / lift.radius_m, 0.0, edgewise, RHO)
+    near = edgewise_rotor_loads(lift, 100.0 / lift.radius_m, 0.0, edgewise + 0.1, RHO, start=base.inflow)
+    again = edgewise_rotor_loads(lift, 100.0 / lift.radius_m, 0.0, edgewise + 0.1, RHO)
+    assert near.converged and abs(near.thrust_n / again.thrust_n - 1) < 1e-6

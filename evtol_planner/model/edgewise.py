@@ -44,6 +44,8 @@ DREES_MU_MAX = 0.4           # Drees's inflow coefficients are held beyond this 
 CONTINUATION_STEP_RAD = 0.025  # the edgewise angle atan(V_e/√(V_x² + (Ω_a R)²)) is reached in these steps
 NEWTON_ITERATIONS = 40       # per continuation step (most take 3–6)
 NEWTON_TOLERANCE = 1e-10     # on the balances, relative to their scale
+BACKTRACKS = 4               # step halvings per Newton step
+WARM_START_MIN_ANGLE_RAD = 0.2  # below it every solve continues from the axial solution (8 steps at most)
 INFLOW_MODELS = ("drees", "uniform")
 
 
@@ -93,11 +95,15 @@ def _balances(v, u_theta, omega, axial, edgewise, rotor: Rotor, geom, psi, inflo
     mean_phi = np.arctan(u_x / np.where(mean_t == 0, 1e-300, mean_t))
     branch = (mean_phi - np.arctan2(u_x, mean_t))[..., None, :]
     phi = np.arctan2(u_p, u_t) + branch
-    cl, cd = rotor.airfoil.coefficients(geom.twist - phi, NUMPY)
+    # where the retreating blade sees reverse flow (U_T < 0), φ_ψ passes ±π as U_P changes sign:
+    # α is wrapped into [−π, π] there so that the (periodic) polar sees one continuous angle
+    alpha = geom.twist - phi
+    alpha = np.where(np.abs(alpha) > np.pi, np.mod(alpha + np.pi, 2.0 * np.pi) - np.pi, alpha)
+    cl, cd = rotor.airfoil.coefficients(alpha, NUMPY)
     c_x = cl * np.cos(phi) - cd * np.sin(phi)
     c_theta = cl * np.sin(phi) + cd * np.cos(phi)
     loss = prandtl_loss_factor(mean_phi, geom, rotor.tip_loss, rotor.hub_loss)
-    flow = np.where(u_x >= 0, 1.0, -1.0) * np.hypot(edgewise, u_x)
+    flow = np.hypot(edgewise, u_x)
     half_bc = 0.5 * geom.blades * geom.chord
     thrust_be = half_bc * np.mean(w2 * c_x, axis=-2)
     torque_be = half_bc * geom.r * np.mean(w2 * c_theta, axis=-2)
@@ -121,11 +127,13 @@ def _axial_start(rotor, geom, omega, axial):
 
 
 def _newton(v, u_theta, solving, om, vx, ve, rotor, geom, psi, inflow, scale, iterations=NEWTON_ITERATIONS):
-    """Damped Newton on both balances of every station in ``solving`` (a forward-difference
-    Jacobian, 2 × 2 per station); → (v, u_θ, balances met)."""
+    """Newton on both balances of every station in ``solving`` (a forward-difference Jacobian,
+    2 × 2 per station), each step backtracked until it lowers that station's |f|² (halved up to
+    BACKTRACKS times, then taken as it is): inboard annuli whose solution moves far with V_e
+    otherwise cycle. → (v, u_θ, balances met)."""
+    f1, f2, _ = _balances(v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
     met = ~solving
     for _ in range(iterations):
-        f1, f2, _ = _balances(v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
         met = ~solving | (np.maximum(np.abs(f1), np.abs(f2)) / scale < NEWTON_TOLERANCE)
         if np.all(met):
             break
@@ -137,11 +145,22 @@ def _newton(v, u_theta, solving, om, vx, ve, rotor, geom, psi, inflow, scale, it
         det = np.where(np.abs(det) > 1e-300, det, 1e-300)
         with np.errstate(over="ignore", invalid="ignore"):
             dv, dt = -(d * f1 - b * f2) / det, -(a * f2 - c * f1) / det
-        # damped: no step longer than half the section's speed scale
+        # no step longer than half the section's speed scale
         step = np.hypot(dv, dt)
-        factor = np.where(np.isfinite(step), np.minimum(1.0, 0.5 * np.sqrt(scale / geom.chord) / np.maximum(step, 1e-300)), 0.0)
-        v = np.where(met, v, v + factor * np.nan_to_num(dv))
-        u_theta = np.where(met, u_theta, u_theta + factor * np.nan_to_num(dt))
+        lam = np.where(np.isfinite(step), np.minimum(1.0, 0.5 * np.sqrt(scale / geom.chord) / np.maximum(step, 1e-300)), 0.0)
+        dv, dt = np.nan_to_num(dv), np.nan_to_num(dt)
+        merit = f1**2 + f2**2
+        pending = ~met
+        for k in range(BACKTRACKS + 1):
+            v_try, t_try = np.where(pending, v + lam * dv, v), np.where(pending, u_theta + lam * dt, u_theta)
+            t1, t2, _ = _balances(v_try, t_try, om, vx, ve, rotor, geom, psi, inflow)
+            take = pending & ((t1**2 + t2**2 < merit) | (k == BACKTRACKS))
+            v, u_theta = np.where(take, v_try, v), np.where(take, t_try, u_theta)
+            f1, f2 = np.where(take, t1, f1), np.where(take, t2, f2)
+            pending = pending & ~take
+            if not np.any(pending):
+                break
+            lam = 0.5 * lam
     return v, u_theta, met
 
 
@@ -168,19 +187,23 @@ def edgewise_rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_sp
     # in axial flow the axial solution is the answer as it stands (exactly bem.rotor_loads)
     solving = momentum & (ve != 0)
     met = ~solving
-    if start is not None and np.any(solving):
+    base = np.hypot(vx, tip_speed[..., None])
+    angle = np.arctan2(ve, base)
+    # near axial flow a stalled annulus can have several solutions, and the one continued in time
+    # need not be the one continued from the axial solution (the maps' table): the warm start is
+    # taken only beyond WARM_START_MIN_ANGLE_RAD, where the continuation would take many steps
+    warm = solving & (np.abs(angle) >= WARM_START_MIN_ANGLE_RAD)
+    if start is not None and np.any(warm):
         v0, t0 = (np.broadcast_to(a, np.shape(v)) for a in start)
-        v_w, t_w, met_w = _newton(np.where(solving, v0, v), np.where(solving, t0, u_theta), solving, om, vx, ve,
+        v_w, t_w, met_w = _newton(np.where(warm, v0, v), np.where(warm, t0, u_theta), warm, om, vx, ve,
                                   rotor, geom, psi, inflow, scale)
-        done = np.all(met_w, axis=-1, keepdims=True)       # a point is warm-solved when all its stations are
+        done = np.all(met_w, axis=-1, keepdims=True) & warm  # a point is warm-solved when all its stations are
         v, u_theta = np.where(done, v_w, v), np.where(done, t_w, u_theta)
         solving = solving & ~done
         met = met | done
     if np.any(solving):
         # continuation in the edgewise angle, so a stopped rotor's μ → ∞ is a bounded march
-        base = np.hypot(vx, tip_speed[..., None])
-        angle = np.arctan2(ve, base)
-        steps = int(max(1, np.ceil(np.max(np.abs(angle)) / CONTINUATION_STEP_RAD)))
+        steps = int(max(1, np.ceil(np.max(np.where(solving, np.abs(angle), 0.0)) / CONTINUATION_STEP_RAD)))
         for k in range(1, steps + 1):
             target = ve if k == steps else base * np.tan(angle * (k / steps))
             v, u_theta, met_c = _newton(v, u_theta, solving, om, vx, target, rotor, geom, psi, inflow, scale)
