@@ -219,7 +219,7 @@ _MAPS: dict = {}
 
 def edgewise_rotor_map(rotor: Rotor, radius_m: float | None = None) -> EdgewiseRotorMap:
     """The edgewise map of ``rotor`` at tip radius ``radius_m`` (default its own): from
-    memory, else from the on-disk cache (``io.cache_dir``), else tabulated now (~30 s) and
+    memory, else from the on-disk cache (``io.cache_dir``), else tabulated now (~2 min) and
     cached (written atomically)."""
     radius = float(rotor.radius_m if radius_m is None else radius_m)
     key = _cache_key_2d(rotor, radius)
