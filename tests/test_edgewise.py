@@ -145,12 +145,9 @@ def _beaver():
     """The Beaver propeller of Sinnige et al. 2019 and their Fig. 10 (tests/data/beaver)."""
     from pathlib import Path
 
-    import yaml
-
-    from evtol_planner.config import rotor_from_dict
+    from evtol_planner.config import load_rotor
     data_dir = Path(__file__).parent / "data" / "beaver"
-    rotor = rotor_from_dict(yaml.safe_load((data_dir / "beaver.yaml").read_text()), "beaver.yaml", data_dir)
-    return rotor, np.loadtxt(data_dir / "sinnige2019_fig10_ct.csv")
+    return load_rotor(data_dir / "beaver.yaml"), np.loadtxt(data_dir / "sinnige2019_fig10_ct.csv")
 
 
 def _beaver_ct(rotor, alpha_deg, pitch_offset_deg=0.0):
@@ -175,8 +172,8 @@ def test_a_propeller_at_incidence_against_sinnige_2019():
       −1.36°: at this lightly loaded J the axial BEM with one XFOIL polar is 41 % high as given,
       and dCT/dβ = 0.0165 per degree), CT within ±10 % at every α (measured −3.3…+9.5 %).
     Without the edgewise speed (the axial BEM at V cos α alone) the ratio reaches only 1.23 at
-    20°, 0.12 off: both bands on the ratio fail. Drees's and uniform inflow differ here by < 0.1 %: this propeller
-    at μ ≤ 0.1 does not tell them apart."""
+    20°, 0.12 off: both bands on the ratio fail. Drees's and uniform inflow differ here by
+    < 0.1 %: this propeller at μ ≤ 0.1 does not tell them apart."""
     from scipy.optimize import brentq
 
     rotor, exp = _beaver()
@@ -201,7 +198,8 @@ def test_the_loads_are_continuous_where_an_annulus_flow_reverses(default_aircraf
     18–32 m/s) has reverse flow on the retreating side inboard of r = V_e/Ω, where φ_ψ passes ±π;
     α wrapped onto the periodic polar keeps the loads continuous. Both show in the thrust's
     second difference over the sweep, relative to the thrust: measured ≤ 4.4e-3 and 1.6e-4; with
-    a signed U 3.6e-2…5.4e-2, and unwrapped 8e-3 with a point that does not converge."""
+    a signed U and no wrap 3.6e-2…5.4e-2 and 8e-3 (and Glauert's U without the wrap does not
+    converge at Ω 30 rad/s, V_x −1 m/s, V_e 25 m/s)."""
     rotor = default_aircraft.lift_rotor
     r = rotor.radius_m
     psi = np.arange(-0.05, 0.0101, 0.0025)
