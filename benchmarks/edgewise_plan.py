@@ -7,7 +7,10 @@ In one process: the aircraft (default: the shipped default config) planned with 
 times cold after its build (the figure is the median; the ratio is edgewise / axial). Then the
 edgewise optimum re-simulated through the full azimuthal BEM (edgewise.py, DOP853 rtol 1e-8),
 and the energy, final speed and altitude against the plan; the issue's bar is 0.5 % in
-energy and final speed. Writes ``OUT.txt`` and ``OUT.json``.
+energy and final speed. Before it, the maps against the azimuthal BEM at the plan's points:
+each rotor group's largest thrust difference and the thrust impulse ∫(T_BEM − T_map) dt (the
+plan is flown open loop, so a map error in the lift rotors' thrust difference becomes a pitching
+moment the pitch dynamics integrate twice). Writes ``OUT.txt`` and ``OUT.json``.
 """
 from __future__ import annotations
 
@@ -47,6 +50,35 @@ def _plan(aircraft, label, lines):
     return plan, statistics.median(times)
 
 
+def map_against_bem(plan, aircraft):
+    """Per rotor group: (largest |T_BEM − T_map| in N, ∫(T_BEM − T_map) dt in N·s) over the
+    plan's points, each BEM solved fresh (continued from the axial solution, as the table)."""
+    import numpy as np
+
+    from evtol_planner.model.atmosphere import density_kg_m3
+    from evtol_planner.model.dynamics import ROTOR_GROUPS, rotor_axial_speeds_m_s, rotor_edgewise_speeds_m_s
+    from evtol_planner.model.edgewise import edgewise_rotor_loads
+    from evtol_planner.model.rotor_map import advance_angle_rad
+    from evtol_planner.model.rotor_map_2d import (edgewise_angle_rad, edgewise_reference_speed_squared_m2_s2,
+                                                  edgewise_rotor_map)
+
+    t = np.asarray(plan["time_s"])
+    u, w = (np.asarray(plan["states"][n]) for n in ("u_m_s", "w_m_s"))
+    rho = density_kg_m3(np.asarray(plan["states"]["h_m"]))
+    out = {}
+    for group, vx, ve in zip(ROTOR_GROUPS, rotor_axial_speeds_m_s(u, w), rotor_edgewise_speeds_m_s(u, w)):
+        rotor = aircraft.cruise_rotor if group == "cruise" else aircraft.lift_rotor
+        r = rotor.radius_m
+        omega = np.asarray(plan["rotor_speed_rad_s"][group])
+        c_t = edgewise_rotor_map(rotor).coefficients(advance_angle_rad(omega, vx, r),
+                                                     edgewise_angle_rad(omega, vx, ve, r))[0]
+        mapped = rho * edgewise_reference_speed_squared_m2_s2(omega, vx, ve, r) * np.pi * r**2 * c_t
+        diff = edgewise_rotor_loads(rotor, omega, vx, ve, rho).thrust_n - mapped
+        out[group] = {"max_abs_n": float(np.abs(diff).max()),
+                      "impulse_n_s": float(np.sum(0.5 * (diff[1:] + diff[:-1]) * np.diff(t)))}
+    return out
+
+
 def main():
     from evtol_planner.config import load_aircraft
     from evtol_planner.ocp.resimulate import compare, resimulate, schedule_from_plan
@@ -67,6 +99,10 @@ def main():
         if a is None:
             continue          # no powertrain: shaft energy only
         lines.append(f"  {key}: {a * scale:.4f} -> {e * scale:.4f} {unit} ({100 * (e / a - 1):+.2f} %)")
+    against = map_against_bem(edge_plan, edgewise)
+    for group, v in against.items():
+        lines.append(f"map against the azimuthal BEM along the plan, {group}: largest |T_BEM - T_map| "
+                     f"{v['max_abs_n']:.2f} N, thrust impulse {v['impulse_n_s']:+.2f} N s")
     t0 = time.perf_counter()
     x0 = [edge_plan["states"][n][0] for n in ("u_m_s", "w_m_s", "theta_rad", "q_rad_s", "x_m", "h_m")]
     resim = resimulate(edgewise, schedule_from_plan(edge_plan, edgewise), float(edge_plan["duration_s"]), x0)
@@ -83,6 +119,9 @@ def main():
         summary = {"axial": {k: axial_plan[k] for k in ("energy_j", "electrical_energy_j", "duration_s", "efficiency")},
                    "edgewise": {k: edge_plan[k] for k in ("energy_j", "electrical_energy_j", "duration_s", "efficiency")},
                    "solve_s": {"axial": axial_s, "edgewise": edge_s},
+                   "iterations": {"axial": axial_plan["solver"]["iterations"],
+                                  "edgewise": edge_plan["solver"]["iterations"]},
+                   "map_against_bem": against,
                    "resimulation": {k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")}}
         args.out.with_suffix(".json").write_text(json.dumps(summary, indent=2) + "\n")
 

@@ -220,6 +220,33 @@ def test_the_loads_are_continuous_where_an_annulus_flow_reverses(default_aircraf
     assert roughness < 2e-3, roughness
 
 
+def test_the_axial_bems_stalled_plates_join_the_balances_in_a_strong_edgewise_stream(default_aircraft):
+    """At ψ = atan(V_x/Ω_a R) ≈ −0.347 the lift rotor's innermost annulus (r/R 0.21) switches in
+    the axial BEM between a momentum solution and a stalled plate (no solution). A slow lift
+    rotor in cruise (χ 1.32: μ ≈ 4) flies there. Beyond PLATE_JOIN_ANGLE_RAD the plate's annulus
+    is balanced too (Glauert's U ≥ |V_e| gives it a mass flow), so the thrust runs on through
+    the switch: second difference ≤ 2e-4 of the thrust over ψ −0.368…−0.324 in 0.004 rad steps
+    (measured 1.3e-5; with the plate kept, a 0.5 N step of 130 N: 4e-3). Below the join angle the plate stays a
+    plate: at χ 0.3 that annulus carries no induced velocity on the plate side."""
+    from evtol_planner.model.bem import inflow_angle_and_momentum, station_geometry
+    from evtol_planner.model.edgewise import PLATE_JOIN_ANGLE_RAD
+
+    rotor = default_aircraft.lift_rotor
+    r, base = rotor.radius_m, 100.0
+    psi = np.linspace(-0.368, -0.324, 12)
+    omega, axial = base * np.cos(psi) / r, base * np.sin(psi)
+    _, exists = inflow_angle_and_momentum(omega, axial, rotor, station_geometry(rotor))
+    assert np.any(exists[:, 0]) and not np.all(exists[:, 0])       # the sweep crosses the switch
+    assert 0.3 < PLATE_JOIN_ANGLE_RAD < 1.32
+    loads = edgewise_rotor_loads(rotor, omega, axial, base * np.tan(1.32), RHO)
+    assert np.all(loads.converged)
+    assert np.all(loads.inflow[0][:, 0] > 5.0)                      # the plate's annulus is balanced
+    roughness = np.abs(np.diff(loads.thrust_n, 2)).max() / np.abs(loads.thrust_n).max()
+    assert roughness < 2e-4, roughness
+    low = edgewise_rotor_loads(rotor, omega, axial, base * np.tan(0.3), RHO)
+    assert np.all(low.inflow[0][~exists[:, 0], 0] == 0.0)
+
+
 def test_near_axial_flow_every_solve_continues_from_the_axial_solution(default_aircraft):
     """The cruise rotor early in the transition (Ω 109.3 rad/s, V_x 7.06 m/s, V_e −0.71 m/s) has
     an annulus (r/R 0.33) with two solutions, v 17.9 and 10.2 m/s, 164 N of thrust apart; the

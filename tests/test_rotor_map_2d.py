@@ -128,7 +128,7 @@ def test_the_casadi_splines_are_the_fit(coarse_maps):
 
 
 def test_a_plan_on_edgewise_maps_gains_from_translational_lift(coarse_maps, monkeypatch):
-    """The nominal request planned with the edgewise maps (the coarse table here: −3.6 %; −4.2 %
+    """The nominal request planned with the edgewise maps (−3.35 %
     with the shipped one, benchmarks/edgewise_plan.py) solves and costs over 2 % less shaft
     energy than on the axial maps, and its lift rotors turn slower at the same forward speed
     (15 m/s): translational lift."""
@@ -143,3 +143,29 @@ def test_a_plan_on_edgewise_maps_gains_from_translational_lift(coarse_maps, monk
     assert edge.energy_j < 0.98 * axial.energy_j
     lift_at_15 = [sol.rotor_speed_rad_s[np.argmax(sol.states[:, 0] >= 15.0), 0] for sol in (axial, edge)]
     assert lift_at_15[1] < lift_at_15[0]
+
+
+def test_each_edgewise_row_is_the_least_squares_fit_of_that_row_on_the_axial_knots(default_aircraft):
+    """Δ is taken over the axial *fit*, on the axial map's knots: at every χ > 0 row the map
+    is the least-squares cubic of that row's own samples (to 1e-12), so a step of the axial
+    table (here at ψ = 0.2, as the axial BEM has near its folds) that the edgewise rows do not
+    have stays out of them. A synthetic table: the construction, not the BEM, is under test."""
+    from scipy.interpolate import make_lsq_spline
+
+    from evtol_planner.model.rotor_map import KNOT_STEP_RAD
+    axial = rotor_map(default_aircraft.lift_rotor)
+    psi = np.linspace(-1.55, 1.55, 621)
+    chi = np.array([0.0, 0.1, 0.2, 0.3])
+    a_t, a_q = axial.coefficients(psi)
+    step = np.where(psi > 0.2, 1e-3, 0.0)
+    rows_t = np.stack([a_t + step] + [a_t + 0.01 * c * np.cos(psi) for c in chi[1:]])
+    rows_q = np.stack([a_q + step] + [a_q + 0.002 * c * np.sin(psi) for c in chi[1:]])
+    rows_h = np.stack([0.0 * psi] + [0.003 * c * np.cos(2 * psi) for c in chi[1:]])
+    m = EdgewiseRotorMap(axial, psi, chi, rows_t, rows_q, rows_h, np.ones(rows_t.shape, bool))
+    inner = np.arange(psi[0] + KNOT_STEP_RAD, psi[-1] - 0.5 * KNOT_STEP_RAD, KNOT_STEP_RAD)
+    knots = np.concatenate([[psi[0]] * 4, inner, [psi[-1]] * 4])
+    for j in range(1, len(chi)):
+        fitted = m.coefficients(psi, np.full_like(psi, chi[j]))
+        for got, rows in zip(fitted, (rows_t, rows_q, rows_h)):
+            own = make_lsq_spline(psi, rows[j], knots, k=3)(psi)
+            assert np.abs(got - own).max() <= 1e-12

@@ -46,6 +46,7 @@ NEWTON_ITERATIONS = 40       # per continuation step (most take 3–6)
 NEWTON_TOLERANCE = 1e-10     # on the balances, relative to their scale
 BACKTRACKS = 4               # step halvings per Newton step
 WARM_START_MIN_ANGLE_RAD = 0.2  # below it every solve continues from the axial solution (8 steps at most)
+PLATE_JOIN_ANGLE_RAD = 0.5   # beyond it the axial BEM's stalled plates join the balances (``_joined``)
 INFLOW_MODELS = ("drees", "uniform")
 
 
@@ -126,6 +127,23 @@ def _axial_start(rotor, geom, omega, axial):
     return np.where(exists, u_x - vx, 0.0), np.where(exists, u_theta, 0.0), exists
 
 
+def _joined(momentum, edgewise, angle):
+    """The stations whose balances are solved at edgewise angle ``angle``: in edgewise flow
+    those with an axial momentum solution, and beyond PLATE_JOIN_ANGLE_RAD also the axial
+    BEM's stalled plates (a stopped or slow rotor in deep descent, ``_axial_start``): there
+    Glauert's mass flow U ≥ |V_e| gives their annuli a balance, which the lift rotors idled
+    in cruise reach, and a station's switch between plate and solution in the axial BEM (at
+    one ψ) would otherwise step the loads at every χ."""
+    return (edgewise != 0) & (momentum | (np.abs(angle) >= PLATE_JOIN_ANGLE_RAD))
+
+
+def _as_plates(plate, v, u_theta, met):
+    """Plate stations whose balances Newton did not meet stay plates (v = u_θ = 0, met):
+    the blade elements alone, as ``bem.rotor_loads`` has them. → (v, u_θ, met)."""
+    back = plate & ~met
+    return np.where(back, 0.0, v), np.where(back, 0.0, u_theta), met | back
+
+
 def _newton(v, u_theta, solving, om, vx, ve, rotor, geom, psi, inflow, scale, iterations=NEWTON_ITERATIONS):
     """Newton on both balances of every station in ``solving`` (a forward-difference Jacobian,
     2 × 2 per station), each step backtracked until it lowers that station's |f|² (halved up to
@@ -184,19 +202,20 @@ def edgewise_rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_sp
     tip_speed = aerodynamic_speed_rad_s(omega) * geom.radius
     om, vx, ve = omega[..., None], axial[..., None], edgewise[..., None]
     scale = (tip_speed[..., None] ** 2 + vx**2 + ve**2) * geom.chord
-    # in axial flow the axial solution is the answer as it stands (exactly bem.rotor_loads)
-    solving = momentum & (ve != 0)
-    met = ~solving
     base = np.hypot(vx, tip_speed[..., None])
     angle = np.arctan2(ve, base)
+    plate = ~momentum
+    # in axial flow the axial solution is the answer as it stands (exactly bem.rotor_loads)
+    solving = _joined(momentum, ve, angle)
+    met = ~solving
     # near axial flow a stalled annulus can have several solutions, and the one continued in time
     # need not be the one continued from the axial solution (the maps' table): the warm start is
     # taken only beyond WARM_START_MIN_ANGLE_RAD, where the continuation would take many steps
     warm = solving & (np.abs(angle) >= WARM_START_MIN_ANGLE_RAD)
     if start is not None and np.any(warm):
         v0, t0 = (np.broadcast_to(a, np.shape(v)) for a in start)
-        v_w, t_w, met_w = _newton(np.where(warm, v0, v), np.where(warm, t0, u_theta), warm, om, vx, ve,
-                                  rotor, geom, psi, inflow, scale)
+        v_w, t_w, met_w = _as_plates(plate, *_newton(np.where(warm, v0, v), np.where(warm, t0, u_theta), warm,
+                                                     om, vx, ve, rotor, geom, psi, inflow, scale))
         done = np.all(met_w, axis=-1, keepdims=True) & warm  # a point is warm-solved when all its stations are
         v, u_theta = np.where(done, v_w, v), np.where(done, t_w, u_theta)
         solving = solving & ~done
@@ -206,7 +225,9 @@ def edgewise_rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_sp
         steps = int(max(1, np.ceil(np.max(np.where(solving, np.abs(angle), 0.0)) / CONTINUATION_STEP_RAD)))
         for k in range(1, steps + 1):
             target = ve if k == steps else base * np.tan(angle * (k / steps))
-            v, u_theta, met_c = _newton(v, u_theta, solving, om, vx, target, rotor, geom, psi, inflow, scale)
+            active = solving & _joined(momentum, ve, angle * (k / steps))
+            v, u_theta, met_c = _as_plates(plate, *_newton(v, u_theta, active, om, vx, target, rotor, geom, psi,
+                                                           inflow, scale))
         met = met | met_c
     return _loads(v, u_theta, omega, vx, ve, rho, rotor, geom, psi, inflow, np.all(met, axis=-1))
 
@@ -244,12 +265,11 @@ def edgewise_loads_march(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_co
     for column in columns:
         ve = column[..., None]
         scale = (tip_speed[..., None] ** 2 + vx**2 + ve**2) * geom.chord
-        solving = momentum & (ve != 0)
-        met = ~solving
         for k in range(1, substeps + 1):
             target = previous[..., None] + (ve - previous[..., None]) * (k / substeps)
-            v, u_theta, met = _newton(v, u_theta, solving, om, vx, target, rotor, geom, psi, "drees", scale,
-                                      iterations)
+            active = _joined(momentum, target, np.arctan2(target, np.hypot(vx, tip_speed[..., None])))
+            v, u_theta, met = _as_plates(~momentum, *_newton(v, u_theta, active, om, vx, target, rotor, geom, psi,
+                                                             "drees", scale, iterations))
         ok = np.all(met, axis=-1, keepdims=True)
         good_v, good_t = np.where(ok, v, good_v), np.where(ok, u_theta, good_t)
         v, u_theta = good_v.copy(), good_t.copy()

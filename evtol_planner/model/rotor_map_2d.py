@@ -14,11 +14,15 @@ the edgewise angle χ and the reference speed s_e,
 with the edgewise stream, edgewise.py). At χ = 0, s_e = s and the map is the axial one.
 
 The fit is the axial map plus an increment: c_T(ψ, χ) = c_T¹(ψ) + Δc_T(ψ, χ) (c_Q alike,
-c_Q⁺ = c_Q⁺¹ + Δc_Q for the power limits, c_H = Δc_H). Δ is tabulated from the edgewise BEM
-(``edgewise.edgewise_loads_march``) on a ψ × χ grid, least-squares fitted along ψ per χ column
-(cubic, on coarser knots than the axial map's), then interpolated along χ over the grid
-mirrored to −χ (cubic): a tensor-product cubic spline, C². Its χ = 0 column is zero, so
-Δ(ψ, 0) = 0 to rounding and the map reduces to the axial one (test_rotor_map_2d.py, 1e-9).
+c_Q⁺ = c_Q⁺¹ + Δc_Q for the power limits, c_H = Δc_H). The edgewise BEM
+(``edgewise.edgewise_loads_march``) is tabulated on a ψ × χ grid; at each χ > 0 row the
+increment over the axial *fit*, Δ_j(ψ) = c_T(ψ, χ_j) − c_T¹(ψ), is least-squares fitted along ψ
+on the axial map's own knots, then the rows are interpolated along χ over the grid mirrored
+to −χ (cubic): a tensor-product cubic spline, C². Because c_T¹ is a spline on those knots, the
+least-squares projection reproduces it, and at every row the map is the least-squares fit of
+that row itself: the axial BEM's steps near its folds (which c_T¹ follows) do not leak into
+the edgewise rows (test_rotor_map_2d.py). The χ = 0 row of Δ is zero, so the map reduces to
+the axial one there (1e-12).
 Where the annulus balances have no converged solution (the vortex-ring state: descent at
 small χ), the table is interpolated along χ between the converged points of its ψ row.
 """
@@ -33,15 +37,14 @@ from ..io import cache_dir
 from .backend import NUMPY
 from .bem import Rotor, aerodynamic_speed_rad_s
 from .edgewise import AZIMUTH_POINTS, DREES_MU_MAX, edgewise_loads_march
-from .rotor_map import PSI_LIMIT_RAD, RotorMap, _cache_key, cached_table, rotor_map
+from .rotor_map import KNOT_STEP_RAD, PSI_LIMIT_RAD, RotorMap, _cache_key, cached_table, rotor_map
 
-PSI_STEP_RAD = 0.01           # table along ψ
-PSI_KNOT_STEP_RAD = 0.03      # least-squares knots of Δ along ψ
+PSI_STEP_RAD = 0.005          # table along ψ: two samples per knot interval of the axial map's
 CHI_LIMIT_RAD = 1.5           # |χ| ≤ 1.5: V_e ≤ 14 √(V_x² + (Ω_a R)²); held beyond
 CHI_STEP_RAD = 0.05           # table and interpolation along χ
 TABLE_SUBSTEPS = 2            # Newton continuations per χ step of the table
 TABLE_NEWTON_ITERATIONS = 12  # at most, per continuation
-MAP_2D_VERSION = 2            # part of the cache key: bump when the table's construction changes
+MAP_2D_VERSION = 3            # part of the cache key: bump when the table's construction changes
 TAYLOR_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))   # ∂ψ^a ∂χ^b of each coefficient
 COEFFICIENTS = ("c_thrust", "c_torque", "c_torque_upper", "c_h_force")
 INCREMENTS = ("c_thrust", "c_torque", "c_h_force")                  # Δ splines (c_Q⁺ shares c_Q's)
@@ -96,7 +99,7 @@ class EdgewiseRotorMap:
     torque_coefficient: np.ndarray
     h_force_coefficient: np.ndarray
     converged: np.ndarray
-    psi_knot_step_rad: float = PSI_KNOT_STEP_RAD
+    psi_knot_step_rad: float = KNOT_STEP_RAD   # the axial map's (a coarser one for quick test tables)
     _increments: tuple = field(init=False, repr=False)   # (t_ψ, t_χ, {name: D (χ coef, ψ coef)})
 
     @property
@@ -111,12 +114,12 @@ class EdgewiseRotorMap:
         inner = np.arange(psi[0] + step, psi[-1] - 0.5 * step, step)
         t_psi = np.concatenate([[psi[0]] * 4, inner, [psi[-1]] * 4])
         mirrored = np.concatenate([-chi[:0:-1], chi])
+        axial_t, axial_q = self.axial.coefficients(psi)
         increments = {}
-        for name, table, parity in (("c_thrust", self.thrust_coefficient, 1.0),
-                                    ("c_torque", self.torque_coefficient, 1.0),
-                                    ("c_h_force", self.h_force_coefficient, -1.0)):
-            filled = _filled(table, self.converged, chi)
-            delta = filled - filled[0] if parity > 0 else filled
+        for name, table, axial, parity in (("c_thrust", self.thrust_coefficient, axial_t, 1.0),
+                                           ("c_torque", self.torque_coefficient, axial_q, 1.0),
+                                           ("c_h_force", self.h_force_coefficient, 0.0, -1.0)):
+            delta = _filled(table, self.converged, chi) - axial   # over the axial fit, not the χ = 0 row
             delta[0] = 0.0
             along_psi = make_lsq_spline(psi, delta.T, t_psi, k=3).c          # (ψ coef, χ)
             both = np.concatenate([parity * along_psi[:, :0:-1], along_psi], axis=1)
@@ -219,7 +222,7 @@ _MAPS: dict = {}
 
 def edgewise_rotor_map(rotor: Rotor, radius_m: float | None = None) -> EdgewiseRotorMap:
     """The edgewise map of ``rotor`` at tip radius ``radius_m`` (default its own): from
-    memory, else from the on-disk cache (``io.cache_dir``), else tabulated now (~2 min) and
+    memory, else from the on-disk cache (``io.cache_dir``), else tabulated now (~9 min) and
     cached (written atomically)."""
     radius = float(rotor.radius_m if radius_m is None else radius_m)
     key = _cache_key_2d(rotor, radius)
