@@ -60,7 +60,11 @@ def test_a_replan_starts_at_the_state_it_is_given_and_the_stream_fades_into_it(p
     g = Guidance(cache, req, sol, GuidanceConfig(mode="closed_loop"))
     t, now = 4.0, 4.1
     x = g.reference.state(t) + np.array([0.3, 0.2, 0.0, 0.0, 0.0, 0.1])
-    record, new = g.replan(t, x)
+    # this re-plan takes 48 IPOPT iterations on a Xeon with AVX-512 and at most 45 elsewhere (the
+    # machine's floating-point paths), against the flights' cap of 45 (REPLAN_MAX_ITERATIONS): its
+    # start and fade are under test here, not the cap (a re-plan that misses it is tested below)
+    from evtol_planner.ocp.ipopt import REPLAN_MAX_ITERATIONS
+    record, new = g.replan(t, x, max_iterations=2 * REPLAN_MAX_ITERATIONS)
     assert record.success, record.status
     assert np.allclose(new.states[0][[0, 1, 2, 3, 5]], x[[0, 1, 2, 3, 5]], atol=1e-6)
     # the rest of the transition (free final time: the perturbed start moves T, measured +1.2 s)

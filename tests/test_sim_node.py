@@ -298,6 +298,6 @@ def test_each_task_has_its_own_status_republished_every_second(peer):
     for report in reports:
         assert {"sim: setpoints", "sim: timing", "sim: stream"} <= set(report)
         assert level(report["sim: setpoints"].level) == 1 and "setpoint timeout" in report["sim: setpoints"].message
-        assert level(report["sim: timing"].level) == 0
+        assert level(report["sim: timing"].level) == 0, [(v.key, v.value) for v in report["sim: timing"].values]
     times = [t for t, m in got["diag"] if t > stopped + 0.8 and len(m.status) > 1]
     assert all(0.8 < b - a < 1.2 for a, b in zip(times, times[1:]))
