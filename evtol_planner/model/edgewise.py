@@ -260,6 +260,7 @@ def edgewise_loads_march(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_co
     v, u_theta, momentum = _axial_start(rotor, geom, omega, axial)
     tip_speed = aerodynamic_speed_rad_s(omega) * geom.radius
     om, vx = omega[..., None], axial[..., None]
+    base, plate = np.hypot(vx, tip_speed[..., None]), ~momentum
     good_v, good_t = v.copy(), u_theta.copy()
     out, previous = [], np.zeros_like(omega)
     for column in columns:
@@ -267,9 +268,9 @@ def edgewise_loads_march(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_co
         scale = (tip_speed[..., None] ** 2 + vx**2 + ve**2) * geom.chord
         for k in range(1, substeps + 1):
             target = previous[..., None] + (ve - previous[..., None]) * (k / substeps)
-            active = _joined(momentum, target, np.arctan2(target, np.hypot(vx, tip_speed[..., None])))
-            v, u_theta, met = _as_plates(~momentum, *_newton(v, u_theta, active, om, vx, target, rotor, geom, psi,
-                                                             "drees", scale, iterations))
+            active = _joined(momentum, target, np.arctan2(target, base))
+            v, u_theta, met = _as_plates(plate, *_newton(v, u_theta, active, om, vx, target, rotor, geom, psi,
+                                                         "drees", scale, iterations))
         ok = np.all(met, axis=-1, keepdims=True)
         good_v, good_t = np.where(ok, v, good_v), np.where(ok, u_theta, good_t)
         v, u_theta = good_v.copy(), good_t.copy()
