@@ -225,19 +225,22 @@ class Simulator:
         compiled kernel; the careful one (more Newton iterations); the careful one started in
         the canonical root's scan cell at the step's start, accepted only if its Newton
         stayed there (a stalled section whose root vanished moves to the canonical root); the
-        careful one from the bracketed solve's angles; the numeric RK4 with a bracketed solve
+        same in the cells one step ahead along the last ẋ, accepted if the step ended there (a
+        root that vanishes within the step); the careful one from the bracketed solve's
+        angles; the numeric RK4 with a bracketed solve
         in every stage. The outputs at the step's start are ``last_outputs``."""
         self.env = self._next_environments(1)[:, 0]
         if self._kernel is not None:
             attempts = ((self._kernel, None), (self._careful_kernel, None),
-                        (self._careful_kernel, "cells"), (self._careful_kernel, "bracketed"))
+                        (self._careful_kernel, "cells"), (self._careful_kernel, "cells_ahead"),
+                        (self._careful_kernel, "bracketed"))
             if self._careful_steps_left > 0:      # a fold is near: the fast kernel would fail
                 self._careful_steps_left -= 1
                 attempts = attempts[1:]
             for kernel, reseed in attempts:
                 cells = None
-                if reseed == "cells":
-                    cells = self._canonical_cells()
+                if reseed in ("cells", "cells_ahead"):
+                    cells = self._canonical_cells(ahead=reseed == "cells_ahead")
                     if cells is None:
                         continue
                     self._phi = 0.5 * (cells[0] + cells[1])
@@ -245,7 +248,7 @@ class Simulator:
                     self._rhs(np.append(self.sim.state, self.sim.energy_j))   # the canonical root
                 if reseed:
                     self._phi_rate, self._pieces = 0.0, None
-                if self._kernel_step(kernel, cells):
+                if self._kernel_step(kernel, cells, check="phi" if reseed == "cells_ahead" else "phi_start"):
                     self.reseeded_steps += reseed is not None
                     return
                 self.retried_steps += 1
@@ -255,10 +258,15 @@ class Simulator:
         self._phi_rate = 0.0
         self._numeric_step()
 
-    def _canonical_cells(self):
+    def _canonical_cells(self, ahead=False):
         """(lo, hi) per station (node order): the scan cell holding the canonical BEM root at
-        the current state and speeds, or None where a station has no root on (0, π/2)."""
-        u, w, theta = self.sim.state[0], self.sim.state[1], self.sim.state[2]
+        the current state and speeds (``ahead``: at the state one step on along the last ẋ,
+        for a root that vanishes within the step), or None where a station has no root on
+        (0, π/2)."""
+        state = self.sim.state
+        if ahead:
+            state = state + self.step_s * self.last_outputs.derivative[:6]
+        u, w, theta = state[0], state[1], state[2]
         vx_front, vx_rear, vx_cruise = rotor_axial_speeds_m_s(
             *air_relative_velocity_m_s(u, w, theta, self.env[0], self.env[1]))
         lo, hi = [], []
@@ -333,9 +341,10 @@ class Simulator:
         self._last_outputs = _model_outputs(out, so, last)
         return accepted
 
-    def _kernel_step(self, kernel, cells=None) -> bool:
+    def _kernel_step(self, kernel, cells=None, check="phi_start") -> bool:
         """The step by ``kernel``; False (state unchanged) when it did not converge, or, with
-        ``cells``, when its start angles did not converge inside them."""
+        ``cells``, when its angles ``check`` (those at the step's start, or at its end:
+        "phi") did not converge inside them."""
         inputs, si, so = kernel.inputs, kernel.in_slices, kernel.out_slices
         self._load_inputs(kernel, self.speeds, self.env, self.elevator_rad)
         for _ in range(2):      # a second try with the pieces where the first one ended
@@ -344,8 +353,8 @@ class Simulator:
             margin = out[so["margin"]][0]
             if margin >= 0 and out[so["residual"]][0] < RESIDUAL_TOL and np.isfinite(out).all():
                 if cells is not None:
-                    start = out[so["phi_start"]]
-                    if not np.all((start >= cells[0]) & (start <= cells[1])):
+                    angles = out[so[check]]
+                    if not np.all((angles >= cells[0]) & (angles <= cells[1])):
                         return False    # not the canonical root
                 out = out.copy()
                 self._kernel_outputs = out

@@ -86,9 +86,9 @@ def test_compiled_steps_through_bem_folds(default_aircraft):
     sections pass folds of the stalling polar's BEM residual (a root pair vanishes; measured
     near steps 139, 199, 363, 374, 447). The compiled path must notice (Newton does not
     converge), re-seed on the canonical root, and continue; single steps and batches fly the
-    same. At most one step falls back to numeric RK4: at step 450 a station at 0.40 R sits
-    on a double root (dR/dφ ≈ 0), where Newton converges only linearly and no re-seed
-    reaches the 1e-8 residual. Against the bracketed numeric model: identical (≤ 1e-9) until the
+    same. No step falls back to numeric RK4: at step 450 a station at 0.40 R sits on a double
+    root (dR/dφ ≈ 0) that vanishes within the step, where only the re-seed in the root's cell
+    one step ahead converges. Against the bracketed numeric model: identical (≤ 1e-9) until the
     first fold; there the numeric scan (0.016 rad cells) misses a root pair closer than a cell
     and jumps a few steps early while the kernel follows the root until it vanishes, so after
     2.4 s the speeds differ by a stated bound (measured 0.15 %)."""
@@ -109,11 +109,35 @@ def test_compiled_steps_through_bem_folds(default_aircraft):
     for k in range(0, len(speeds), 16):
         batched.step_many(speeds[k:k + 16])
     assert np.all(np.abs(batched.sim.state - single.sim.state) <= 1e-9 * (np.abs(single.sim.state) + 1e-3))
-    assert single.reseeded_steps >= 2 and single.fallback_steps <= 1 and batched.fallback_steps <= 1
+    assert single.reseeded_steps >= 2 and single.fallback_steps == 0 and batched.fallback_steps == 0
     assert abs(single.sim.time_s - 2.4) < 1e-9 and abs(batched.sim.time_s - 2.4) < 1e-9
     x_n, x_c = numeric.sim.state, single.sim.state
     assert x_n[0] > 7.0
     assert abs(x_c[0] / x_n[0] - 1) < 0.002 and abs(x_c[5] - x_n[5]) < 0.01
+
+
+def test_a_root_that_vanishes_within_a_step_is_followed_by_the_kernel(default_aircraft):
+    """Lift rotors at 101 rad/s, cruise rotor at 50: at step 456 (u 1.43 m/s) the cruise
+    rotor's station at 0.26 R has its root at φ 0.443 at the step's start, and none near it
+    after the step's first stage (the root pair vanishes; the next root is at 0.680). Newton
+    from the start's root, or from the root's cell at the start, cannot converge; the re-seed
+    in the cell of the root one step ahead does. No numeric fallback (it costs ~80 ms, over
+    the node's 50 ms overrun tick), and the step lands where the bracketed numeric RK4 does."""
+    ac = default_aircraft
+    compiled, numeric = Simulator(ac), Simulator(ac)
+    speeds = [101.0, 101.0, 50.0]
+    n_lift = ac.lift_rotor.num_evaluated
+    for k in range(455):
+        compiled.set_rotor_speeds(speeds)
+        compiled.step()
+    numeric.sim, numeric.speeds = compiled.sim, np.array(speeds)
+    before = compiled._phi[2 * n_lift + 1]
+    compiled.step()
+    numeric._numeric_step()
+    assert abs(before - 0.443) < 0.005 and abs(compiled._phi[2 * n_lift + 1] - 0.680) < 0.005
+    assert compiled.fallback_steps == 0 and compiled.reseeded_steps >= 1
+    x_c, x_n = compiled.sim.state, numeric.sim.state
+    assert np.all(np.abs(x_c - x_n) <= 1e-5 * (np.abs(x_n) + 1e-2))
 
 
 def test_new_polar_pieces_always_reach_the_kernel(default_aircraft):
