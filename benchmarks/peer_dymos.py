@@ -220,18 +220,19 @@ def dymos_plan(aircraft, time_s, states, energy_j, history, knots: int = 201) ->
                        "cruise_rotor_diameter_m": 2 * aircraft.cruise_rotor.radius_m}}
 
 
-def resimulate_plan(plan: dict, workdir: Path) -> dict:
+def resimulate_plan(plan: dict, workdir: Path, rtol=1e-8) -> dict:
     from evtol_planner.io import write_json
     path, out = workdir / "plan.json", workdir / "resim_plan.json"
     write_json(plan, path)
-    subprocess.run([str(Path(sys.executable).parent / "evtol-planner"), "simulate", str(path), "--json", str(out)],
-                   check=True, capture_output=True, text=True)
+    subprocess.run([str(Path(sys.executable).parent / "evtol-planner"), "simulate", str(path), "--json", str(out),
+                    "--rtol", str(rtol)], check=True, capture_output=True, text=True)
     return json.loads(out.read_text())
 
 
 def solve_dymos(aircraft, transcription, segments, order=3, tol=1e-8, maxiter=500, workdir=None,
-                optimizer="SLSQP"):
-    """One Dymos solve → row dict (times, iterations, E, T, η, re-simulated E)."""
+                optimizer="SLSQP", resim_rtol=1e-8):
+    """One Dymos solve → row dict (times, iterations, E, T, η, re-simulated E at DOP853's
+    ``resim_rtol``)."""
     import dymos as dm
 
     from evtol_planner.model.dynamics import transition_efficiency
@@ -259,7 +260,7 @@ def solve_dymos(aircraft, transcription, segments, order=3, tol=1e-8, maxiter=50
         energy = float(ts("E")[-1])
         duration = float(time_s[-1])
         history = control_history(time_s, np.stack([ts(n) for n in CONTROLS], -1), segments, order - 1)
-        resim = resimulate_plan(dymos_plan(aircraft, time_s, states, energy, history), workdir)
+        resim = resimulate_plan(dymos_plan(aircraft, time_s, states, energy, history), workdir, resim_rtol)
         nodes = len(time_s)
     finally:
         os.chdir(cwd)

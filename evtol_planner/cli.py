@@ -81,6 +81,9 @@ def cmd_simulate(args):
     from .io import write_json
     from .plan import read_control_csv, read_plan
 
+    if not 1e-12 <= args.rtol <= 1e-3:
+        from .request import RequestError
+        raise RequestError("--rtol", args.rtol, "[1e-12, 1e-3] (default 1e-8)")
     path = Path(args.input)
     if path.suffix.lower() == ".csv":
         aircraft = load_aircraft(args.config)
@@ -99,8 +102,8 @@ def cmd_simulate(args):
         # an airframe unstable in pitch diverges open loop from any model difference (docs/model.md)
         reference = (plan["time_s"], np.stack([plan["states"][n] for n in STATE_NAMES], -1))
         hold = {"pitch_hold": PitchHold(), "reference": reference}
-    resim = resimulate(aircraft, schedule, duration, x0, **hold)
-    print(f"re-simulated {duration:.3f} s (DOP853, rtol 1e-8): E = {resim['energy_j'] / 1e6:.4f} MJ, "
+    resim = resimulate(aircraft, schedule, duration, x0, rtol=args.rtol, atol=args.rtol, **hold)
+    print(f"re-simulated {duration:.3f} s (DOP853, rtol {args.rtol:g}): E = {resim['energy_j'] / 1e6:.4f} MJ, "
           f"final speed {resim['final_speed_m_s']:.3f} m/s, final h {resim['states']['h_m'][-1]:.3f} m")
     if hold:
         print(f"with the pitch hold on the elevator (ocp/pitch_hold.py): largest feedback "
@@ -317,6 +320,8 @@ def build_parser():
     p.set_defaults(func=cmd_plan)
     s = sub.add_parser("simulate", help="re-simulate a plan (JSON) or a control history (CSV) with solve_ivp")
     s.add_argument("input"), s.add_argument("--json"), s.add_argument("--config")
+    s.add_argument("--rtol", type=float, default=1e-8,
+                   help="DOP853's relative and absolute tolerance, in [1e-12, 1e-3] (default 1e-8)")
     s.add_argument("--no-pitch-hold", action="store_true",
                    help="a plan for an aircraft with a tail: fly its elevator without the pitch hold (diverges when "
                         "the airframe is unstable in pitch)")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import RESIM_TOL
 
 from evtol_planner.config import PAPER_CODE_CONFIG
 
@@ -29,17 +30,19 @@ def test_plan_then_simulate_round_trip(tmp_path):
     assert plan["solver"]["status"] == "Solve_Succeeded"
     assert len(plan["time_s"]) == 61 and len(plan["control_points"]["cruise"]) == 5   # Hermite–Simpson points
     assert plan["final_speed_m_s"] >= 45.0 - 1e-6
-    simulated = run("simulate", plan_path, "--json", resim_path)
+    simulated = run("simulate", plan_path, "--json", resim_path, "--rtol", RESIM_TOL["rtol"])
     assert simulated.returncode == 0, simulated.stderr
-    assert "vs plan: energy" in simulated.stdout
+    assert "vs plan: energy" in simulated.stdout and "rtol 1e-07" in simulated.stdout
     comparison = json.loads(resim_path.read_text())["comparison"]
     print(comparison)
     # the paper-code aircraft has no stall: the map is the BEM to its fit accuracy
     assert abs(comparison["energy_rel_diff"]) < 1e-3 and abs(comparison["final_speed_rel_diff"]) < 1e-3
     assert abs(comparison["final_altitude_diff_m"]) < 0.1
     # the CSV of the plan is a control history the simulator accepts as well
-    from_csv = run("simulate", csv_path, "--config", PAPER_CODE_CONFIG)
+    from_csv = run("simulate", csv_path, "--config", PAPER_CODE_CONFIG, "--rtol", RESIM_TOL["rtol"])
     assert from_csv.returncode == 0, from_csv.stderr
+    refused = run("simulate", csv_path, "--rtol", 0.1)
+    assert refused.returncode == 2 and "--rtol" in refused.stderr and "[1e-12, 1e-3]" in refused.stderr
 
 
 def test_plan_refuses_bad_input_naming_the_field():

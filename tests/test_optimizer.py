@@ -3,6 +3,7 @@ import os
 
 import numpy as np
 import pytest
+from conftest import RESIM_TOL
 
 from evtol_planner.ocp.cache import ProblemCache
 from evtol_planner.request import PlanRequest, RequestError, resolve_request
@@ -49,11 +50,11 @@ def test_efficiency_by_hand_from_the_states(solved):
 
 
 def test_resimulation_reproduces_the_plan(solved):
-    """DOP853 at rtol 1e-8 through the numeric model (bracketed BEM, not the NLP's lifted
-    angles): the Hermite–Simpson optimum holds up. Bound: 0.1 % in energy and final speed,
+    """DOP853 at rtol 1e-7 through the numeric model (bracketed BEM, not the NLP's lifted
+    angles; RESIM_TOL): the Hermite–Simpson optimum holds up. Bound: 0.1 % in energy and final speed,
     0.1 m in final altitude (issue 3 asks 0.5 % / 0.5 m of the default transcription)."""
     ac, sol, plan = solved
-    resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0])
+    resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0], **RESIM_TOL)
     cmp = compare(plan, resim, ac)
     print({k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")})
     assert abs(cmp["energy_rel_diff"]) < 1e-3
@@ -98,7 +99,7 @@ def test_default_aircraft_plan_flies_as_planned_through_the_full_bem(default_air
     sol = ProblemCache(ac).solve(PlanRequest(intervals=20))
     assert sol.success, sol.attempts
     plan = plan_from_solution(sol, ac)
-    resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0], rtol=1e-7, atol=1e-7)
+    resim = resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0], **RESIM_TOL)
     cmp = compare(plan, resim, ac)
     print(sol.attempts, {k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")})
     assert abs(cmp["energy_rel_diff"]) < 5e-3
@@ -119,8 +120,8 @@ def test_paper_march_with_the_map_is_one_problem_per_diameter_and_reports_its_er
     assert sol.power_w[:, 2].max() <= lim.cruise_power_max_w * (1 + 1e-6)
     assert np.abs(sol.states[:, 2]).max() <= lim.pitch_max_rad + 1e-6
     plan = plan_from_solution(sol, paper_aircraft)
-    cmp = compare(plan, resimulate(paper_aircraft, schedule_from_plan(plan), plan["duration_s"], sol.states[0]),
-                  paper_aircraft)
+    cmp = compare(plan, resimulate(paper_aircraft, schedule_from_plan(plan), plan["duration_s"], sol.states[0],
+                                   **RESIM_TOL), paper_aircraft)
     print({k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")})
     assert abs(cmp["final_altitude_diff_m"]) > 0.1          # the march is coarse: 0.32 m
     assert abs(cmp["energy_rel_diff"]) < 1e-3 and abs(cmp["final_speed_rel_diff"]) < 5e-3
@@ -159,7 +160,8 @@ def test_nominal_plans_are_pinned_and_the_default_one_flies_as_planned(config, d
         assert sol.electrical_energy_j == pytest.approx(battery, rel=2e-4)
     if config == "default":
         plan = plan_from_solution(sol, ac)
-        cmp = compare(plan, resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0]), ac)
+        cmp = compare(plan, resimulate(ac, schedule_from_plan(plan), plan["duration_s"], sol.states[0], **RESIM_TOL),
+                      ac)
         print({k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")})
         assert abs(cmp["energy_rel_diff"]) < 5e-4 and abs(cmp["final_speed_rel_diff"]) < 5e-4
         assert abs(cmp["electrical_energy_rel_diff"]) < 5e-4

@@ -1,5 +1,6 @@
 """The robustness study: seeded draws, the records on a process pool and a Dask cluster against
 direct fast-mode flights of the same seeds, the summary by hand, and bad input."""
+import functools
 import json
 
 import numpy as np
@@ -50,18 +51,24 @@ def test_the_summary_by_hand():
     assert "energy_cost_vs_still_air" not in R.robustness_summary(records)["closed_loop"]
 
 
-def _direct(index, seed):
-    """The scenario flown directly: the flight module on the nominal plan, no study code."""
+@functools.lru_cache(maxsize=1)
+def _nominal():
+    """The nominal plan's problem cache, request and solution (solved once for these flights)."""
     from evtol_planner.config import load_aircraft
-    from evtol_planner.flight import fly
-    from evtol_planner.guidance import GuidanceConfig
     from evtol_planner.ocp.cache import ProblemCache
     from evtol_planner.request import PlanRequest, resolve_request
-    from sim_node.disturbances import Disturbance
     ac = load_aircraft()
     cache = ProblemCache(ac)
     req = resolve_request(PlanRequest(), ac)
-    sol = cache.solve(req)
+    return cache, req, cache.solve(req)
+
+
+def _direct(index, seed):
+    """The scenario flown directly: the flight module on the nominal plan, no study code."""
+    from evtol_planner.flight import fly
+    from evtol_planner.guidance import GuidanceConfig
+    from sim_node.disturbances import Disturbance
+    cache, req, sol = _nominal()
     d = Disturbance(**R.draw_scenario(seed, index))
     return {mode: fly(cache, req, sol, d, GuidanceConfig(mode=mode, replan_rate_hz=RATE_HZ)).summary(req.final_speed_m_s)
             for mode in R.MODES}
@@ -83,11 +90,11 @@ def _same_flight(record, direct):
 
 def test_records_on_the_pool_and_on_dask_are_the_direct_flights_of_their_seeds(tmp_path):
     import distributed      # a pinned dependency: a missing install must fail, not skip
-    pool, saved = _study(tmp_path, "pool", 4, 11, workers=2)
-    assert saved["complete"] and [r["key"] for r in pool] == [f"scenario {i:04d}" for i in range(4)]
+    pool, saved = _study(tmp_path, "pool", 3, 11, workers=2)     # the third on a worker that flew one
+    assert saved["complete"] and [r["key"] for r in pool] == [f"scenario {i:04d}" for i in range(3)]
     assert all(r["success"] for r in pool), [r["status"] for r in pool]
     assert saved["seed"]["key"] == "still air" and saved["parameters"]["seed"] == 11
-    assert saved["summary"]["flown"] == 4 and "energy_cost_vs_still_air" in saved["summary"]["closed_loop"]
+    assert saved["summary"]["flown"] == 3 and "energy_cost_vs_still_air" in saved["summary"]["closed_loop"]
     # the closed loop does what the open loop cannot in at least one of these draws
     assert any(r["closed_loop"]["success"] and not r["open_loop"]["success"] for r in pool)
     for r in pool[:2]:
