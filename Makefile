@@ -46,8 +46,12 @@ msgs: $(STAMPS)/msgs
 demo: $(STAMPS)/project
 	$(VENV)/bin/evtol-planner run --record recordings --name demo
 
+# the tests without ROS nodes on both cores (a file per worker: its module fixtures are built
+# once), then the ROS ones alone, whose nodes keep real-time budgets; both always run
 test: $(STAMPS)/project
-	$(PY) -m pytest -q --durations=15 tests
+	@$(PY) -m pytest -q --durations=10 -n 2 --dist loadfile -m "not ros" tests; offline=$$?; \
+	$(PY) -m pytest -q --durations=10 -m ros tests; ros=$$?; \
+	test $$offline -eq 0 && test $$ros -eq 0
 
 clean:
 	rm -rf $(STAMPS) build $(VENV)
