@@ -24,18 +24,6 @@ settings.register_profile("dev", print_blob=True)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 
-# the modules whose tests start ROS nodes (marked `ros`: `make test` runs them one at a time,
-# after the others, which share the cores)
-ROS_MODULES = {"test_closed_loop", "test_faults", "test_load", "test_recording", "test_restarts", "test_ros",
-               "test_ros_package", "test_sim_node", "test_sim_time"}
-
-
-def pytest_collection_modifyitems(config, items):
-    for item in items:
-        if item.module.__name__ in ROS_MODULES:
-            item.add_marker(pytest.mark.ros)
-
-
 @pytest.fixture(autouse=True)
 def ros_domain(request):
     """A fresh ROS_DOMAIN_ID for every test, so that no test sees another's nodes (a

@@ -165,6 +165,7 @@ def _run(tmp_path, name, *flags):
     return json.loads(out.read_text()), proc.stdout
 
 
+@pytest.mark.ros
 def test_ros_closed_loop_run_under_the_gust_holds_the_bounds_where_open_loop_does_not(tmp_path):
     """Planner, sim and run client as processes on loopback, in real time (at 2× the re-plans
     arrive twice as late in plan time and the tracking loop sees twice the delay)."""
@@ -233,6 +234,7 @@ def _closed_loop_goal(node, feedback, states, plans):
     return future.result()
 
 
+@pytest.mark.ros
 def test_ros_cancel_stops_the_replans_and_holds_the_last_setpoint(nodes):
     feedback, states, plans = [], [], []
     handle = _closed_loop_goal(nodes, feedback, states, plans)
@@ -252,6 +254,7 @@ def test_ros_cancel_stops_the_replans_and_holds_the_last_setpoint(nodes):
     assert len(speeds) > 10 and np.ptp(speeds, axis=0).max() < 1e-9                # the last setpoint, held
 
 
+@pytest.mark.ros
 def test_ros_replan_failures_injected_mid_flight_keep_the_previous_plan(nodes):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
@@ -275,6 +278,7 @@ def test_ros_replan_failures_injected_mid_flight_keep_the_previous_plan(nodes):
     assert max(abs(s.h_m - 100.0) for s in flown) <= 2.0
 
 
+@pytest.mark.ros
 def test_ros_bad_input_is_refused_naming_the_field_and_the_nodes_keep_serving(nodes):
     """An unknown execution mode, closed loop without execute, NaN and unknown disturbance
     fields, turbulence without a seed: each refused with the field; then a good request works."""
@@ -303,6 +307,7 @@ def test_ros_bad_input_is_refused_naming_the_field_and_the_nodes_keep_serving(no
     assert r.success, r.message
 
 
+@pytest.mark.ros
 def test_run_refuses_a_gust_after_the_plans_end():
     proc = subprocess.run([str(BIN / "evtol-planner"), "run", "--intervals", "20", "--closed-loop", "--gust-m-s", "3",
                            "--gust-start-s", "40"], capture_output=True, text=True, timeout=300)

@@ -14,6 +14,8 @@ import pytest
 
 from conftest import stop
 
+pytestmark = pytest.mark.ros      # starts ROS nodes (the Makefile runs these alone)
+
 BIN = Path(sys.executable).parent
 
 

@@ -8,7 +8,11 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from conftest import stop
+
+pytestmark = pytest.mark.ros      # starts ROS nodes (the Makefile runs these alone)
 
 BIN = Path(sys.executable).parent
 CONFIG = Path(__file__).parents[1] / "evtol_planner" / "configs" / "lift_plus_cruise_paper_code.yaml"

@@ -16,6 +16,8 @@ from conftest import stop
 from evtol_planner.telemetry.bag import RecordingError, find_mcap, iter_messages, recording_info, recover
 from evtol_planner.telemetry.recorder import TOPICS, ros2msg_schema
 
+pytestmark = pytest.mark.ros      # starts ROS nodes (the Makefile runs these alone)
+
 BIN = Path(sys.executable).parent
 
 

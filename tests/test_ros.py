@@ -9,6 +9,8 @@ import pytest
 
 from conftest import stop
 
+pytestmark = pytest.mark.ros      # starts ROS nodes (the Makefile runs these alone)
+
 HERE = Path(__file__).parent
 
 

@@ -13,6 +13,8 @@ import yaml
 
 from conftest import stop
 
+pytestmark = pytest.mark.ros      # starts ROS nodes (the Makefile runs these alone)
+
 VENV = Path(sys.executable).parent.parent
 
 

@@ -12,6 +12,8 @@ import pytest
 
 from conftest import spin_for as _spin_for, stop
 
+pytestmark = pytest.mark.ros      # starts ROS nodes (the Makefile runs these alone)
+
 BIN = Path(sys.executable).parent
 
 
