@@ -1,6 +1,6 @@
 """Edgewise rotor maps (model/rotor_map_2d.py): the scaling premise in two angles, the axial
 limit, the parities in χ, and the point data the optimizer differentiates. A coarse table
-(ψ every 0.025 rad, χ every 0.15 rad, knots every 0.075 rad) keeps the tabulation to seconds;
+(ψ every 0.025 rad, χ every 0.15 rad, knots every 0.075 rad) keeps the tabulation to a minute;
 every property here but the plan's holds for any table."""
 import dataclasses
 
