@@ -227,8 +227,8 @@ class Simulator:
         stayed there (a stalled section whose root vanished moves to the canonical root); the
         same in the cells one step ahead along the last ẋ, accepted if the step ended there (a
         root that vanishes within the step); the careful one from the bracketed solve's
-        angles; the numeric RK4 with a bracketed solve
-        in every stage. The outputs at the step's start are ``last_outputs``."""
+        angles; the numeric RK4 with a bracketed solve in every stage. The outputs at the
+        step's start are ``last_outputs``."""
         self.env = self._next_environments(1)[:, 0]
         if self._kernel is not None:
             attempts = ((self._kernel, None), (self._careful_kernel, None),

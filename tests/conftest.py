@@ -10,12 +10,12 @@ from hypothesis import settings
 # (42), CI's default (77) and the benchmarks do not use
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 TEST_DOMAINS = range(100, 200)
-
-# re-simulations in tests whose bounds are 1e-4 or wider: DOP853 at 1e-7 lands within 3e-6 of
-# rtol 1e-8 (the default) on the nominal plan, in 40 % of its time (measured 2026-12-19)
-RESIM_TOL = {"rtol": 1e-7, "atol": 1e-7}
 _start = (os.getpid() * 37) % len(TEST_DOMAINS)      # another run at the same time starts elsewhere
 _domains = itertools.cycle(list(TEST_DOMAINS[_start:]) + list(TEST_DOMAINS[:_start]))
+
+# re-simulations in tests whose bounds are 1e-4 or wider: on the nominal plan DOP853 at 1e-7
+# lands within 3e-6 of rtol 1e-8 (the default) in 40 % of its time
+RESIM_TOL = {"rtol": 1e-7, "atol": 1e-7}
 
 # property tests: derandomized in CI (the same examples every run), otherwise random with the
 # failing example's seed printed
