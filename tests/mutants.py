@@ -73,7 +73,7 @@ MUTANTS = {
     "replay-offset-ignored": ("evtol_planner/telemetry/replay.py",
                               "        first_ns = info.start_ns + int(start_offset_s * 1e9)",
                               "        first_ns = info.start_ns", "replay ignores --start-offset",
-                              ["tests/test_recording.py::test_replay_start_offset_and_loop"]),
+                              ["tests/test_replay.py::test_replay_start_offset_and_loop"]),
     "efficiency-ke-2pct": ("evtol_planner/model/dynamics.py", "    delta_ke = 0.5 * mass_kg",
                            "    delta_ke = 0.49 * mass_kg", "kinetic energy 2 % low in η (eq 25)",
                            ["tests/test_optimizer.py::test_efficiency_by_hand_from_the_states"]),

@@ -1,6 +1,6 @@
 """Recorder: nothing lost at 200 Hz, clean stop and SIGKILL recovery; independent read-back
-(rosbags), Rerun conversion verified by `rerun rrd verify`; replay reproduces the sequence and
-its timing; bad paths give clear errors."""
+(rosbags), Rerun conversion verified by `rerun rrd verify`; bad paths give clear errors. (Replay:
+test_replay.py.)"""
 import re
 import signal
 import subprocess
@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import stop
+from recorder_peer import node, publish_states as _publish_states, start_recorder as _start_recorder  # noqa: F401 (node: a fixture)
 
 from evtol_planner.telemetry.bag import RecordingError, find_mcap, iter_messages, recording_info, recover
 from evtol_planner.telemetry.recorder import TOPICS, ros2msg_schema
@@ -28,54 +29,6 @@ def test_every_recorded_type_has_a_full_schema():
         for line in text.splitlines():
             if line.startswith("MSG: "):   # pkg/Name (messages) or pkg/action/Name, as rosbag2 writes them
                 assert line.count("/") == 1 or "/action/" in line
-
-
-@pytest.fixture()
-def node():
-    import rclpy
-    rclpy.init()
-    n = rclpy.create_node("recording_test")
-    yield n
-    n.destroy_node()
-    rclpy.shutdown()
-
-
-def _start_recorder(folder):
-    proc = subprocess.Popen([str(BIN / "evtol-recorder"), str(folder)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    return proc
-
-
-# DDS can match on the recorder's side later than on this one (20 of 2000 states lost once)
-SETTLE_S = 1.0    # s after the publisher sees the recorder's subscription, before it publishes
-
-
-def _publish_states(node, count, rate_hz, during=None):
-    """Publishes AircraftState with time_s = index at rate_hz (reliable, depth 1000) once the
-    recorder has subscribed, and waits until the recorder has acknowledged every message.
-    ``during(i)`` runs before message i is published; a true return stops the stream there (then
-    nothing is awaited). The publisher stays alive (on the node) so that reliable delivery of the
-    last messages completes."""
-    import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from evtol_msgs.msg import AircraftState
-    pub = node.create_publisher(AircraftState, "/sim/state", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-    end = time.monotonic() + 30
-    while pub.get_subscription_count() < 1 and time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.1)
-    assert pub.get_subscription_count() >= 1, "recorder did not subscribe"
-    time.sleep(SETTLE_S)
-    t0 = time.monotonic()
-    for i in range(count):
-        target = t0 + i / rate_hz
-        while time.monotonic() < target:
-            time.sleep(max(0.0, target - time.monotonic()) * 0.9)
-        if during is not None and during(i):
-            return pub, i
-        pub.publish(AircraftState(time_s=float(i), h_m=100.0 + i))
-    from rclpy.duration import Duration
-    assert pub.wait_for_all_acked(Duration(seconds=20)), "the recorder did not acknowledge every message"
-    return pub, count
 
 
 def test_nothing_lost_at_200_hz_and_clean_stop(node, tmp_path):
@@ -163,79 +116,6 @@ def test_sigkill_while_publishing_loses_at_most_the_last_flush_period(node, tmp_
     print(f"sent {sent}, recovered {len(states)}")
     assert states == [float(i) for i in range(len(states))]
     assert sent - len(states) <= 0.5 * 200 + 10
-
-
-def test_replay_reproduces_sequence_and_timing(node, tmp_path):
-    import rclpy
-    from evtol_msgs.msg import AircraftState
-    folder = tmp_path / "source"
-    proc = _start_recorder(folder)
-    _publish_states(node, 200, 100.0)       # 2 s of messages, 10 ms apart
-    proc.send_signal(signal.SIGINT)
-    proc.communicate(timeout=30)
-    assert {t.topic: t.count for t in recording_info(folder).topics}["/sim/state"] == 200
-    received = []
-    node.create_subscription(AircraftState, "/sim/state", lambda m: received.append((m.time_s, time.monotonic())), 1000)
-    player = subprocess.Popen([str(BIN / "evtol-planner"), "replay", str(folder), "--rate", "2", "--topics", "/sim/state"],
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    end = time.monotonic() + 30
-    while player.poll() is None and time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.01)
-    for _ in range(50):
-        rclpy.spin_once(node, timeout_sec=0.01)
-    out = player.communicate(timeout=10)[0]
-    assert player.returncode == 0, out
-    assert [r[0] for r in received] == [float(i) for i in range(200)]
-    # at rate 2 the recorded 10 ms spacing is replayed at 5 ms: the slope of arrival time over
-    # message index (a fit, so that one stall of this receiving process does not decide it),
-    # and each gap within 20 ms of 5 ms
-    t = np.array([r[1] for r in received])
-    slope = np.polyfit(np.arange(len(t)), t, 1)[0]
-    assert abs(slope - 0.005) < 0.0008, slope
-    assert np.percentile(np.abs(np.diff(t) - 0.005), 95) < 0.02
-
-
-def test_replay_start_offset_and_loop(node, tmp_path):
-    """--start-offset 1 skips the first second of the recording: exactly the messages logged
-    from then on (counted with rosbags) are published, none earlier; --loop starts over at the
-    end, until stopped."""
-    import rclpy
-    from evtol_msgs.msg import AircraftState
-    folder = tmp_path / "source"
-    proc = _start_recorder(folder)
-    _publish_states(node, 200, 100.0)
-    proc.send_signal(signal.SIGINT)
-    proc.communicate(timeout=30)
-    received = []
-    node.create_subscription(AircraftState, "/sim/state", lambda m: received.append(m.time_s), 1000)
-
-    def play(*args, until=None, timeout=30):
-        player = subprocess.Popen([str(BIN / "evtol-planner"), "replay", str(folder), "--topics", "/sim/state", *args],
-                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        end = time.monotonic() + timeout
-        while player.poll() is None and time.monotonic() < end and not (until and until()):
-            rclpy.spin_once(node, timeout_sec=0.01)
-        for _ in range(50):
-            rclpy.spin_once(node, timeout_sec=0.01)
-        stop(player, signal.SIGINT)
-        return player
-
-    # the messages logged from 1 s after the recording's start on, read with rosbags
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-    with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        start = reader.start_time
-        late = [reader.deserialize(raw, c.msgtype).time_s for c, t, raw in reader.messages() if t >= start + 1_000_000_000]
-    offset = play("--start-offset", "1.0", "--rate", "4")
-    # exactly those were published (the first few may be lost to a subscriber that has not
-    # matched yet: a volatile topic), and none before them
-    assert f"replayed {len(late)} messages" in offset.stdout.read() and 0 < len(late) < 200 and late[0] > 0
-    assert received and min(received) >= late[0] and received[-1] == 199.0
-    assert received == sorted(received) and len(received) >= 50
-    received.clear()
-    looping = play("--loop", "--rate", "8", until=lambda: received.count(0.0) >= 2)
-    assert received.count(0.0) >= 2 and received.index(199.0) < len(received) - 1   # started over
-    assert looping.returncode is not None
 
 
 @pytest.mark.parametrize("kind", ["missing", "not_mcap", "truncated"])
