@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from evtol_planner.model.airfoil import PIECE_ROWS, TablePolar
-from evtol_planner.compiled import compiled_library
+from evtol_planner.compiled import COMPILE_FLAGS, compiled_library
 from evtol_planner.model.symbolic import bem_node_function, rotor_groups
 
 NEWTON_ITERATIONS = (2, 1, 1, 1)   # per stage; stage 1 starts from the last step's end at new Ω
@@ -142,30 +142,21 @@ class _PieceSource:
         return out.ravel()
 
 
-class StepKernel:
-    """The compiled step, called through ctypes on preallocated buffers (a CasADi Function
-    call from Python costs ~100 µs of conversions, more than the physics). All inputs live in
-    one flat array ``inputs`` and all outputs in one flat array ``outputs``; ``in_slices`` and
-    ``out_slices`` (by name, STEP_INPUTS / STEP_OUTPUTS) locate each. Without a C compiler the
-    CasADi function itself is called (same results, slower)."""
+class CompiledStep:
+    """A CasADi function called as compiled C through ctypes on preallocated buffers (a
+    CasADi Function call from Python costs ~100 µs of conversions, more than the physics). All
+    inputs live in one flat array ``inputs`` and all outputs in one flat array ``outputs``;
+    ``in_slices`` and ``out_slices`` (by name) locate each. Without a C compiler the CasADi
+    function itself is called (same results, slower)."""
 
-    def __init__(self, aircraft, newton_iterations=NEWTON_ITERATIONS, batch_steps=None):
-        step = build_step_function(aircraft, newton_iterations)
-        fn = step if batch_steps is None else build_batch_function(step, batch_steps)
-        names_in, names_out = (STEP_INPUTS, STEP_OUTPUTS) if batch_steps is None else (BATCH_INPUTS, BATCH_OUTPUTS)
+    def __init__(self, fn: ca.Function, names_in, names_out, library_name: str, flags=COMPILE_FLAGS):
         self.function = fn
-        self.n_phi = step.size1_in(2)
         self.in_slices = _slices(names_in, [fn.nnz_in(i) for i in range(fn.n_in())])
         self.out_slices = _slices(names_out, [fn.nnz_out(i) for i in range(fn.n_out())])
         self.inputs = np.zeros(sum(fn.nnz_in(i) for i in range(fn.n_in())))
         self.outputs = np.zeros(sum(fn.nnz_out(i) for i in range(fn.n_out())))
-        self.pieces = _PieceSource(aircraft, self.n_phi)
-        # the pieces array the input buffer holds (Simulator), held so that it stays alive: an
-        # id() of a freed array can be reused by a new one, which would then never be copied in
-        self.pieces_held = None
-        tag = "".join(map(str, np.atleast_1d(newton_iterations))) + (f"_b{batch_steps}" if batch_steps else "")
         name = fn.name()
-        library = compiled_library([fn], f"sim_step_{aircraft.name}_{self.n_phi}_n{tag}")
+        library = compiled_library([fn], library_name, flags)
         self._c = None
         if library is not None:
             self._lib = ctypes.CDLL(str(library))
@@ -185,15 +176,32 @@ class StepKernel:
                             self._w.ctypes.data_as(ctypes.c_void_p), ctypes.c_int(0))
 
     def run(self):
-        """One step on the current ``inputs``; returns ``outputs`` (overwritten by the next run)."""
+        """One call on the current ``inputs``; returns ``outputs`` (overwritten by the next run)."""
         if self._c is not None:
             if self._c(*self._c_args) != 0:
-                raise RuntimeError("compiled sim step failed")
+                raise RuntimeError(f"compiled {self.function.name()} failed")
         else:
             args = [ca.reshape(ca.DM(self.inputs[sl]), self.function.size_in(i))
                     for i, sl in enumerate(self.in_slices.values())]
             self.outputs[:] = np.concatenate([np.asarray(v).ravel(order="F") for v in self.function(*args)])
         return self.outputs
+
+
+class StepKernel(CompiledStep):
+    """The compiled axial step (``build_step_function``; ``batch_steps``: that many steps per
+    call, ``build_batch_function``) on flat buffers, with the polar pieces' source."""
+
+    def __init__(self, aircraft, newton_iterations=NEWTON_ITERATIONS, batch_steps=None):
+        step = build_step_function(aircraft, newton_iterations)
+        fn = step if batch_steps is None else build_batch_function(step, batch_steps)
+        names_in, names_out = (STEP_INPUTS, STEP_OUTPUTS) if batch_steps is None else (BATCH_INPUTS, BATCH_OUTPUTS)
+        self.n_phi = step.size1_in(2)
+        tag = "".join(map(str, np.atleast_1d(newton_iterations))) + (f"_b{batch_steps}" if batch_steps else "")
+        super().__init__(fn, names_in, names_out, f"sim_step_{aircraft.name}_{self.n_phi}_n{tag}")
+        self.pieces = _PieceSource(aircraft, self.n_phi)
+        # the pieces array the input buffer holds (Simulator), held so that it stays alive: an
+        # id() of a freed array can be reused by a new one, which would then never be copied in
+        self.pieces_held = None
 
     def __call__(self, y, speeds, phi, phi_rate, step_s, pieces, env, elevator_rad=0.0):
         """Outputs split by STEP_OUTPUTS (views of the kernel's buffer: copy what you keep)."""

@@ -16,6 +16,7 @@ from evtol_planner.model.pitch import elevator_limit_rad
 from evtol_planner.model.wind import air_relative_velocity_m_s
 
 from .disturbances import Disturbance, DisturbanceField
+from .edgewise_kernel import EdgewiseStepper
 from .kernel import CAREFUL_NEWTON_ITERATIONS, RESIDUAL_TOL, StepKernel, phi_vector
 
 CAREFUL_STEPS_AFTER_FAILURE = 16    # single careful steps after the fast kernel failed (a fold near)
@@ -138,13 +139,12 @@ class Simulator:
         self.step_s = step_s
         self.altitude_m = altitude_m
         self.disturbance = disturbance or Disturbance()
-        # the compiled kernels solve the axial BEM: rotors in edgewise flow step numerically
-        # (edgewise.py, warm-started Newton; offline speeds, not real time)
+        # rotors in edgewise flow: the azimuthal BEM's compiled step (edgewise_kernel.py)
         self._edgewise = aircraft.rotor_flow == "edgewise"
-        compiled = compiled and not self._edgewise
+        self._edgewise_steps = EdgewiseStepper(aircraft) if compiled and self._edgewise else None
         self._kernel = self._careful_kernel = None
         self._batch = None
-        if compiled:
+        if compiled and not self._edgewise:
             self._kernel = StepKernel(aircraft)
             self._careful_kernel = StepKernel(aircraft, CAREFUL_NEWTON_ITERATIONS)
             self._batch = StepKernel(aircraft, batch_steps=BATCH_STEPS)
@@ -171,6 +171,8 @@ class Simulator:
         self._phi_rate = 0.0
         self._careful_steps_left = 0
         self._kernel_outputs = None   # the last accepted kernel step's outputs (ModelOutputs on demand)
+        if self._edgewise_steps is not None:
+            self._edgewise_steps.z = None
         self._last_outputs: ModelOutputs = evaluate_model(self.aircraft, self.sim.state, self.speeds,
                                                           environment=self._environment(), elevator_rad=0.0)
 
@@ -230,6 +232,9 @@ class Simulator:
         angles; the numeric RK4 with a bracketed solve in every stage. The outputs at the
         step's start are ``last_outputs``."""
         self.env = self._next_environments(1)[:, 0]
+        if self._edgewise_steps is not None:
+            self._edgewise_step()
+            return
         if self._kernel is not None:
             attempts = ((self._kernel, None), (self._careful_kernel, None),
                         (self._careful_kernel, "cells"), (self._careful_kernel, "cells_ahead"),
@@ -257,6 +262,32 @@ class Simulator:
         self._pieces = None
         self._phi_rate = 0.0
         self._numeric_step()
+
+    def _edgewise_step(self):
+        """The compiled edgewise step (edgewise_kernel.EdgewiseStepper) from the inflow it
+        carries; where it does not converge (an annulus's solution vanished in a fold), the
+        same from the numeric model's inflow at the step's start (its solution branch:
+        ``reseeded_steps``); else the numeric step, after which the stepper starts again from
+        its inflow."""
+        stepper = self._edgewise_steps
+        y = np.append(self.sim.state, self.sim.energy_j)
+        result = None
+        if stepper.z is not None:
+            result = stepper.step(y, self.speeds, self.step_s, self.env, self.elevator_rad)
+        if result is None:
+            self._rhs(y)
+            stepper.seed(self._phi)
+            result = stepper.step(y, self.speeds, self.step_s, self.env, self.elevator_rad)
+            self.reseeded_steps += result is not None and stepper.retried_steps > 0
+        if result is None:
+            self.fallback_steps += 1
+            self._numeric_step()
+            stepper.seed(self._phi)
+            return
+        self.sim = SimState(self.sim.time_s + self.step_s, result["y_next"][:6], float(result["y_next"][6]))
+        self._kernel_outputs = None
+        self._last_outputs = stepper.model_outputs(result)
+        self._phi = self._last_outputs.phi_rad
 
     def _canonical_cells(self, ahead=False):
         """(lo, hi) per station (node order): the scan cell holding the canonical BEM root at

@@ -66,6 +66,30 @@ class LocalPiecesPolar:
         return ops.fmin(a - self.data[0], self.data[3] - a)
 
 
+@dataclass(frozen=True)
+class IndexedPiecesPolar:
+    """A table polar evaluated from its own cubic pieces (``TablePolar._piece_table``), each
+    α's knot interval found by a binary search (CasADi's ``low``) and its coefficients gathered
+    by that index: the spline itself, over the whole table, as CasADi MX vector arithmetic
+    (the simulator's edgewise kernel, where α sweeps the polar over azimuth)."""
+
+    polar: "TablePolar"
+
+    def coefficients(self, alpha_rad, ops):
+        import casadi as ca
+
+        breaks, coeffs = self.polar._piece_table()
+        lo, hi = self.polar.alpha_range_rad
+        a = ops.fmin(ops.fmax(alpha_rad, lo), hi)
+        index = ca.fmin(ca.fmax(ca.low(ca.DM(breaks), a), 0), len(breaks) - 2)
+        d = a - ca.MX(ca.DM(0.5 * (breaks[:-1] + breaks[1:])))[index]
+
+        def value(which):
+            c = [ca.MX(ca.DM(coeffs[which, k]))[index] for k in range(4)]
+            return ((c[3] * d + c[2]) * d + c[1]) * d + c[0]
+        return value(0), value(1)
+
+
 class PolarTableError(ValueError):
     pass
 

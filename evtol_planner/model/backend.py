@@ -19,7 +19,7 @@ NUMPY = types.SimpleNamespace(
     name="numpy",
     sin=np.sin, cos=np.cos, tan=np.tan, arctan2=np.arctan2, sqrt=np.sqrt, exp=np.exp,
     arccos=np.arccos, fmax=np.maximum, fmin=np.minimum, power=np.power, fabs=np.abs,
-    sum_stations=_np_sum_stations, pi=np.pi, where=np.where,
+    sum_stations=_np_sum_stations, pi=np.pi, where=np.where, arctan=np.arctan, hypot=np.hypot, mod=np.mod,
 )
 
 
@@ -30,7 +30,8 @@ def _casadi_ops():
         name="casadi",
         sin=ca.sin, cos=ca.cos, tan=ca.tan, arctan2=ca.atan2, sqrt=ca.sqrt, exp=ca.exp,
         arccos=ca.acos, fmax=ca.fmax, fmin=ca.fmin, power=ca.power, fabs=ca.fabs,
-        sum_stations=lambda x: ca.sum1(x), pi=np.pi, where=ca.if_else,
+        sum_stations=lambda x: ca.sum1(x), pi=np.pi, where=ca.if_else, arctan=ca.atan,
+        hypot=lambda a, b: ca.sqrt(a**2 + b**2), mod=lambda a, b: a - b * ca.floor(a / b),
     )
 
 

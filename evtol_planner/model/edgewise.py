@@ -65,52 +65,88 @@ def azimuths_rad(count=AZIMUTH_POINTS):
     return 2.0 * np.pi * np.arange(count) / count
 
 
-def drees_coefficients(edgewise_m_s, axial_flow_m_s, tip_speed_m_s):
+def drees_coefficients(edgewise_m_s, axial_flow_m_s, tip_speed_m_s, ops=NUMPY):
     """(k_x, k_y) of Drees's linear inflow, the wake skew χ = atan(|V_e|/|u_x|) ∈ [0, π/2], with
     1 − cos χ over sin χ written as tan(χ/2) and
     1.8μ²/sin χ as 1.8μ·U/(Ω_a R), so both are 0, not 0/0, in axial flow."""
-    mu = np.minimum(np.abs(edgewise_m_s) / tip_speed_m_s, DREES_MU_MAX)
-    chi = np.arctan2(np.abs(edgewise_m_s), np.abs(axial_flow_m_s))   # flow from either side of the disk
-    flow = np.hypot(edgewise_m_s, axial_flow_m_s)
-    over_sin = np.where(np.abs(edgewise_m_s) > 0, mu * flow / np.maximum(np.abs(edgewise_m_s), 1e-300), 0.0)
-    k_x = 4.0 / 3.0 * (np.tan(0.5 * chi) - 1.8 * mu * over_sin)
-    side = np.sign(edgewise_m_s)       # ψ = 0 downstream and 90° advancing, for either direction
+    along = ops.fabs(edgewise_m_s)
+    mu = ops.fmin(along / tip_speed_m_s, DREES_MU_MAX)
+    chi = ops.arctan2(along, ops.fabs(axial_flow_m_s))   # flow from either side of the disk
+    flow = ops.hypot(edgewise_m_s, axial_flow_m_s)
+    over_sin = ops.where(along > 0, mu * flow / ops.fmax(along, 1e-300), 0.0)
+    k_x = 4.0 / 3.0 * (ops.tan(0.5 * chi) - 1.8 * mu * over_sin)
+    # ψ = 0 downstream and 90° advancing, for either direction
+    side = ops.where(edgewise_m_s > 0, 1.0, ops.where(edgewise_m_s < 0, -1.0, 0.0))
     return side * k_x, -2.0 * side * mu
 
 
-def _balances(v, u_theta, omega, axial, edgewise, rotor: Rotor, geom, psi, inflow="drees"):
-    """(thrust balance, torque balance) per station, units N/m/ρ and N·m/m/ρ, and the pieces
-    the loads need. Arrays: stations along the last axis; ψ along a new one before it."""
-    tip_speed = aerodynamic_speed_rad_s(omega) * geom.radius
-    vt = aerodynamic_speed_rad_s(omega) * geom.r
+def element_flow(s, c, axial, v, u_theta, vt, edgewise, k_x, k_y, x, branch, twist, ops=NUMPY):
+    """(W², φ_ψ, α) of the blade elements at the azimuth (sin ψ, cos ψ) = (s, c): the module
+    docstring's U_T, U_P from ``station_terms``, φ_ψ = atan2(U_P, U_T) + branch."""
+    u_p = axial + v * (1.0 + (k_x * c + k_y * s) * x)
+    u_t = vt + edgewise * s - 0.5 * u_theta
+    phi = ops.arctan2(u_p, u_t) + branch
+    # where the retreating blade sees reverse flow (U_T < 0), φ_ψ passes ±π as U_P changes sign:
+    # α is wrapped into [−π, π) there so that the (periodic) polar sees one continuous angle
+    alpha = twist - phi
+    alpha = ops.where(ops.fabs(alpha) > ops.pi, ops.mod(alpha + ops.pi, 2.0 * ops.pi) - ops.pi, alpha)
+    return u_p**2 + u_t**2, phi, alpha
+
+
+def blade_element(s, c, *terms, airfoil, ops=NUMPY):
+    """(W² C_x, W² C_θ, W² C_θ sin ψ) of the blade elements at the azimuth (s, c) = (sin ψ, cos ψ)
+    (``element_flow``'s arguments)."""
+    w2, phi, alpha = element_flow(s, c, *terms, ops=ops)
+    cl, cd = airfoil.coefficients(alpha, ops)
+    c_x = cl * ops.cos(phi) - cd * ops.sin(phi)
+    c_theta = cl * ops.sin(phi) + cd * ops.cos(phi)
+    return w2 * c_x, w2 * c_theta, w2 * c_theta * s
+
+
+def azimuth_means(terms, psi, airfoil, ops):
+    """⟨blade_element⟩ over the uniform azimuths ψ (the periodic trapezoid). numpy: ψ along a
+    new axis before the stations; CasADi: a sum over ψ (the simulator's kernel maps one
+    element function instead, model/symbolic.py)."""
+    if ops.name == "numpy":
+        s, c = np.sin(psi)[:, None], np.cos(psi)[:, None]
+        out = blade_element(s, c, *(np.asarray(a)[..., None, :] for a in terms), airfoil=airfoil, ops=ops)
+        return tuple(np.mean(t, axis=-2) for t in out)
+    sums = None
+    for angle in psi:
+        out = blade_element(float(np.sin(angle)), float(np.cos(angle)), *terms, airfoil=airfoil, ops=ops)
+        sums = out if sums is None else tuple(a + b for a, b in zip(sums, out))
+    return tuple(t / len(psi) for t in sums)
+
+
+def station_terms(v, u_theta, omega, axial, edgewise, geom, inflow="drees", ops=NUMPY):
+    """(``element_flow``'s station arguments, φ̄ the mean flow angle, u_x) per station."""
+    aero = aerodynamic_speed_rad_s(omega, ops)
+    tip_speed, vt = aero * geom.radius, aero * geom.r
     u_x = axial + v
-    k_x, k_y = drees_coefficients(edgewise, u_x, tip_speed) if inflow == "drees" else (0.0 * v, 0.0 * v)
-    s, c = np.sin(psi)[:, None], np.cos(psi)[:, None]
+    k_x, k_y = drees_coefficients(edgewise, u_x, tip_speed, ops) if inflow == "drees" else (0.0 * v, 0.0 * v)
     x = geom.r / geom.radius
-    u_p = axial[..., None, :] + v[..., None, :] * (1.0 + (k_x[..., None, :] * c + k_y[..., None, :] * s) * x)
-    u_t = vt[..., None, :] + edgewise[..., None, :] * s - 0.5 * u_theta[..., None, :]
-    w2 = u_p**2 + u_t**2
     # the azimuth's flow angle on the branch of the mean one, φ̄ ∈ (−π/2, π/2] as bem.py's φ:
     # atan2 itself wherever the mean tangential flow is forward (all but stopped rotors)
     mean_t = vt - 0.5 * u_theta
-    mean_phi = np.arctan(u_x / np.where(mean_t == 0, 1e-300, mean_t))
-    branch = (mean_phi - np.arctan2(u_x, mean_t))[..., None, :]
-    phi = np.arctan2(u_p, u_t) + branch
-    # where the retreating blade sees reverse flow (U_T < 0), φ_ψ passes ±π as U_P changes sign:
-    # α is wrapped into [−π, π] there so that the (periodic) polar sees one continuous angle
-    alpha = geom.twist - phi
-    alpha = np.where(np.abs(alpha) > np.pi, np.mod(alpha + np.pi, 2.0 * np.pi) - np.pi, alpha)
-    cl, cd = rotor.airfoil.coefficients(alpha, NUMPY)
-    c_x = cl * np.cos(phi) - cd * np.sin(phi)
-    c_theta = cl * np.sin(phi) + cd * np.cos(phi)
-    loss = prandtl_loss_factor(mean_phi, geom, rotor.tip_loss, rotor.hub_loss)
-    flow = np.hypot(edgewise, u_x)
+    mean_phi = ops.arctan(u_x / ops.where(mean_t == 0, 1e-300, mean_t))
+    branch = mean_phi - ops.arctan2(u_x, mean_t)
+    return (axial, v, u_theta, vt, edgewise, k_x, k_y, x, branch, geom.twist), mean_phi, u_x
+
+
+def annulus_balances(v, u_theta, omega, axial, edgewise, rotor: Rotor, geom, psi, inflow="drees", ops=NUMPY,
+                     means=azimuth_means):
+    """(thrust balance, torque balance) per station, units N/m/ρ and N·m/m/ρ, and the pieces
+    the loads need (the module docstring's balances). numpy: stations along the last axis,
+    ``omega``, ``axial``, ``edgewise`` with a trailing axis of 1; CasADi: station columns
+    and scalars. ``means``: how the azimuth mean is taken (``azimuth_means``'s signature)."""
+    terms, mean_phi, u_x = station_terms(v, u_theta, omega, axial, edgewise, geom, inflow, ops)
+    thrust_w2, torque_w2, h_w2 = means(terms, psi, rotor.airfoil, ops)
+    loss = prandtl_loss_factor(mean_phi, geom, rotor.tip_loss, rotor.hub_loss, ops)
+    flow = ops.hypot(edgewise, u_x)
     half_bc = 0.5 * geom.blades * geom.chord
-    thrust_be = half_bc * np.mean(w2 * c_x, axis=-2)
-    torque_be = half_bc * geom.r * np.mean(w2 * c_theta, axis=-2)
-    h_be = half_bc * np.mean(w2 * c_theta * s, axis=-2)
-    f_thrust = thrust_be - 4.0 * np.pi * geom.r * loss * v * flow
-    f_torque = torque_be - 2.0 * np.pi * geom.r**2 * loss * u_theta * flow
+    thrust_be, torque_be, h_be = half_bc * thrust_w2, half_bc * geom.r * torque_w2, half_bc * h_w2
+    f_thrust = thrust_be - 4.0 * ops.pi * geom.r * loss * v * flow
+    f_torque = torque_be - 2.0 * ops.pi * geom.r**2 * loss * u_theta * flow
     return f_thrust, f_torque, (thrust_be, torque_be, h_be)
 
 
@@ -149,15 +185,15 @@ def _newton(v, u_theta, solving, om, vx, ve, rotor, geom, psi, inflow, scale, it
     2 × 2 per station), each step backtracked until it lowers that station's |f|² (halved up to
     BACKTRACKS times, then taken as it is): inboard annuli whose solution moves far with V_e
     otherwise cycle. → (v, u_θ, balances met)."""
-    f1, f2, _ = _balances(v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
+    f1, f2, _ = annulus_balances(v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
     met = ~solving
     for _ in range(iterations):
         met = ~solving | (np.maximum(np.abs(f1), np.abs(f2)) / scale < NEWTON_TOLERANCE)
         if np.all(met):
             break
         h_v, h_t = 1e-6 * (np.abs(v) + 1.0), 1e-6 * (np.abs(u_theta) + 1.0)
-        g1, g2, _ = _balances(v + h_v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
-        e1, e2, _ = _balances(v, u_theta + h_t, om, vx, ve, rotor, geom, psi, inflow)
+        g1, g2, _ = annulus_balances(v + h_v, u_theta, om, vx, ve, rotor, geom, psi, inflow)
+        e1, e2, _ = annulus_balances(v, u_theta + h_t, om, vx, ve, rotor, geom, psi, inflow)
         a, b, c, d = (g1 - f1) / h_v, (e1 - f1) / h_t, (g2 - f2) / h_v, (e2 - f2) / h_t
         det = a * d - b * c
         det = np.where(np.abs(det) > 1e-300, det, 1e-300)
@@ -171,7 +207,7 @@ def _newton(v, u_theta, solving, om, vx, ve, rotor, geom, psi, inflow, scale, it
         pending = ~met
         for k in range(BACKTRACKS + 1):
             v_try, t_try = np.where(pending, v + lam * dv, v), np.where(pending, u_theta + lam * dt, u_theta)
-            t1, t2, _ = _balances(v_try, t_try, om, vx, ve, rotor, geom, psi, inflow)
+            t1, t2, _ = annulus_balances(v_try, t_try, om, vx, ve, rotor, geom, psi, inflow)
             take = pending & ((t1**2 + t2**2 < merit) | (k == BACKTRACKS))
             v, u_theta = np.where(take, v_try, v), np.where(take, t_try, u_theta)
             f1, f2 = np.where(take, t1, f1), np.where(take, t2, f2)
@@ -234,7 +270,7 @@ def edgewise_rotor_loads(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_sp
 
 def _loads(v, u_theta, omega, vx, ve, rho, rotor, geom, psi, inflow, converged) -> EdgewiseLoads:
     """The module docstring's outputs from the annulus unknowns (v, u_θ)."""
-    _, _, (thrust_be, torque_be, h_be) = _balances(v, u_theta, omega[..., None], vx, ve, rotor, geom, psi, inflow)
+    _, _, (thrust_be, torque_be, h_be) = annulus_balances(v, u_theta, omega[..., None], vx, ve, rotor, geom, psi, inflow)
     w = geom.weight
     thrust = rho * np.sum(thrust_be * w, axis=-1)
     torque = rho * np.sum(torque_be * w, axis=-1)

@@ -2,9 +2,12 @@
 (the same functions the numeric model runs, on the CasADi back end). Outputs are named: call a
 function with keyword inputs and read its outputs by name, e.g. ``node(state=x, …)["xdot"]``.
 
-Two rotor forms:
+Three rotor forms:
   ``bem_node_function``  the BEM at every station with the inflow angles Φ as an input (eq 14's
                          residual R(Φ) an output): the simulator's kernel solves R = 0 by Newton.
+  ``edgewise_node_function``  the BEM over azimuth (edgewise.py) with the annulus unknowns
+                         (v, u_θ) as an input and their balances an output: the simulator's
+                         kernel in edgewise flow.
   ``map_node_function``  every rotor from its map c_T(ψ), c_Q(ψ) (rotor_map.py): no Φ; the
                          optimizer's model, with the maps as point data (``map_data_function``)
                          or the splines called in the graph.
@@ -16,7 +19,7 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 
-from .airfoil import PIECE_ROWS, LocalPiecesPolar, TablePolar
+from .airfoil import PIECE_ROWS, IndexedPiecesPolar, LocalPiecesPolar, TablePolar
 from .atmosphere import density_kg_m3
 from .backend import CASADI
 from .bem import aerodynamic_speed_rad_s, inflow_residual, integrate_loads, station_geometry, station_loads
@@ -29,6 +32,8 @@ from .rotor_map_2d import TAYLOR_TERMS, edgewise_angle_rad, edgewise_reference_s
 
 BEM_NODE_OUTPUTS = ("xdot", "power", "residual", "alpha", "lift", "thrust", "torque", "total_power",
                     "electrical_power")
+EDGEWISE_NODE_OUTPUTS = ("xdot", "power", "residual", "alpha", "lift", "thrust", "torque", "h_force", "total_power",
+                         "electrical_power")
 MAP_NODE_OUTPUTS = ("xdot", "power", "alpha", "lift", "thrust", "torque", "total_power", "upper_power",
                     "electrical_power")
 MAP_DATA_ROWS = 10   # per rotor: ψ0, then value, slope, curvature of c_T, c_Q and c_Q⁺
@@ -108,6 +113,72 @@ def bem_node_function(aircraft, polar_pieces=False, environment=False) -> ca.Fun
               **({"pieces": pieces} if polar_pieces else {}),
               **({"env": env} if env is not None else {})}
     return ca.Function("bem_node", list(inputs.values()), values, list(inputs), list(BEM_NODE_OUTPUTS))
+
+
+def _vector_azimuth_means(terms, psi, airfoil, ops):
+    """``edgewise.azimuth_means`` as MX vector arithmetic over every (ψ, station) element at
+    once (a few loops in the generated C instead of an unrolled graph: small code, fast to
+    compile), a table polar as its pieces found by index (``IndexedPiecesPolar``: exact)."""
+    from .edgewise import blade_element
+
+    m, n = len(psi), terms[1].numel()
+    columns = [ca.repmat(t, 1, m * n) if t.numel() == 1 else ca.repmat(ca.MX(t).T, 1, m) for t in terms]
+    along = [ca.MX(ca.kron(ca.DM(values).T, ca.DM.ones(1, n))) for values in (np.sin(psi), np.cos(psi))]  # k·n + j
+    foil = IndexedPiecesPolar(airfoil) if isinstance(airfoil, TablePolar) else airfoil
+    out = blade_element(*along, *columns, airfoil=foil, ops=ops)
+    return tuple(ca.sum2(ca.reshape(r, n, m)) / m for r in out)
+
+
+def edgewise_node_function(aircraft, environment=False, vectorized=False) -> ca.Function:
+    """(state, omega[3], inflow, p = [mass, R_lift, R_cruise], elevator[, env]) →
+    EDGEWISE_NODE_OUTPUTS: the model at one point with every rotor resolved over azimuth
+    (edgewise.py). ``inflow`` holds each annulus's unknowns, v of every station of the front,
+    rear and cruise rotor (``rotor_groups`` order), then u_θ of each; ``residual`` is the
+    annulus balances (thrust's, then torque's) over their scale (V_tip² + V_x² + V_e²)·c, as
+    the numeric Newton measures them. Loads T = ρ∫B/2 c⟨W²C_x⟩dr, Q, P = QΩ and H per rotor, ẋ
+    with the H-forces (eqs 1–2, 19–21). ``env`` as in ``bem_node_function``. ``vectorized``
+    (the simulator's kernel): MX, every blade element at once (``_vector_azimuth_means``)."""
+    from .edgewise import annulus_balances, azimuth_means, azimuths_rad
+
+    groups = rotor_groups(aircraft)
+    n = groups[-1][1].stop
+    # the kernel's form is MX: its station vectors stay vectors, so the C stays small
+    sym = ca.MX.sym if vectorized else ca.SX.sym
+    x, omega, inflow, p = sym("state", 6), sym("omega", 3), sym("inflow", 2 * n), sym("p", 3)
+    elevator = sym("elevator")
+    env = sym("env", len(ENVIRONMENT_FIELDS)) if environment else None
+    rho = density_kg_m3(x[5], CASADI)
+    air = None if env is None else air_relative_velocity_m_s(x[0], x[1], x[2], env[0], env[1], CASADI)
+    body = (x[0], x[1]) if air is None else air
+    axial, along = rotor_axial_speeds_m_s(*body), rotor_edgewise_speeds_m_s(*body)
+    radius = (p[1], p[1], p[2])
+    psi = azimuths_rad()
+    thrusts, torques, powers, h_forces, f_thrust, f_torque = [], [], [], [], [], []
+    for i, (rotor, rows) in enumerate(groups):
+        geom = station_geometry(rotor, radius[i], column=True)
+        om, vx, ve = omega[i], axial[i], along[i]
+        means = _vector_azimuth_means if vectorized else azimuth_means
+        f1, f2, (thrust_be, torque_be, h_be) = annulus_balances(inflow[:n][rows], inflow[n:][rows], om, vx, ve,
+                                                                rotor, geom, psi, ops=CASADI, means=means)
+        scale = ((aerodynamic_speed_rad_s(om, CASADI) * geom.radius) ** 2 + vx**2 + ve**2) * geom.chord
+        f_thrust.append(f1 / scale)
+        f_torque.append(f2 / scale)
+        thrust, torque = integrate_loads(rho * thrust_be, rho * torque_be, geom, CASADI)
+        h_force = rho * ca.sum1(h_be * geom.weight)
+        if env is not None:
+            thrust, h_force, torque = env[3 + i] * thrust, env[3 + i] * h_force, env[6 + i] * torque
+        thrusts.append(thrust)
+        torques.append(torque)
+        powers.append(torque * om)     # P = QΩ
+        h_forces.append(h_force)
+    mp = p if env is None else ca.vertcat(p[0] * env[2], p[1], p[2])
+    out = _dynamics_outputs(aircraft, x, mp, thrusts, powers, elevator, air, h_forces=h_forces)
+    out.update(power=ca.vertcat(*powers), residual=ca.vertcat(*f_thrust, *f_torque), thrust=ca.vertcat(*thrusts),
+               torque=ca.vertcat(*torques), h_force=ca.vertcat(*h_forces))
+    inputs = {"state": x, "omega": omega, "inflow": inflow, "p": p, "elevator": elevator,
+              **({"env": env} if env is not None else {})}
+    return ca.Function("edgewise_node", list(inputs.values()), ca.cse([out[k] for k in EDGEWISE_NODE_OUTPUTS]),
+                       list(inputs), list(EDGEWISE_NODE_OUTPUTS))
 
 
 def _taylor(terms, d_psi, d_chi):

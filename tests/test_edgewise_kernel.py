@@ -1,0 +1,92 @@
+"""The simulator's compiled edgewise step (sim_node/edgewise_kernel.py) integrates the same
+azimuthal BEM as the numeric model (model/edgewise.py): its CasADi form at a point, and whole
+flights of both simulators."""
+import dataclasses
+import json
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from evtol_planner.model.aircraft import evaluate_model
+from evtol_planner.model.environment import Environment
+from evtol_planner.model.symbolic import edgewise_node_function
+from sim_node.edgewise_kernel import inflow_vector
+from sim_node.simulator import Simulator
+
+PLAN = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "plan_default_collocation.json"
+
+# (state u, w, θ, q, x, h; rotor speeds; environment): hover at V_e = 0, forward flight with
+# the cruise rotor at incidence, a stopped cruise rotor, and a wind with model mismatch
+POINTS = [
+    ([0.0, 0.0, 0.0, 0.0, 0.0, 300.0], [102.0, 102.5, 0.0], None),
+    ([20.0, 1.0, 0.05, 0.0, 0.0, 300.0], [90.0, 95.0, 60.0], None),
+    ([35.0, -2.0, 0.08, 0.01, 0.0, 310.0], [40.0, 42.0, 110.0], None),
+    ([12.0, 0.5, -0.02, 0.0, 0.0, 290.0], [100.0, 98.0, 80.0],
+     Environment(wind_x_m_s=-4.0, wind_h_m_s=1.5, mass_factor=1.03, thrust_factor=(0.97, 1.02, 1.0),
+                 power_factor=(1.05, 1.0, 0.98))),
+]
+
+
+def _env_vector(env):
+    if env is None:
+        return np.array([0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    return np.array([env.wind_x_m_s, env.wind_h_m_s, env.mass_factor, *env.thrust_factor, *env.power_factor])
+
+
+@pytest.mark.parametrize("index", range(len(POINTS)))
+def test_the_casadi_form_is_the_numeric_model(default_aircraft, index):
+    """At the numeric model's annulus solution, both CasADi forms (the unrolled one and the
+    kernel's, every element at once with the table polar's pieces found by index) meet the
+    balances and give its ẋ, loads and H-forces."""
+    ac = dataclasses.replace(default_aircraft, rotor_flow="edgewise")
+    state, speeds, env = (np.array(POINTS[index][0]), np.array(POINTS[index][1]), POINTS[index][2])
+    out = evaluate_model(ac, state, speeds, environment=env)
+    p = [ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m]
+    args = dict(state=state, omega=speeds, inflow=inflow_vector(out.phi_rad), p=p, elevator=0.0,
+                env=_env_vector(env))
+    plain = edgewise_node_function(ac, environment=True)(**args)
+    vector = edgewise_node_function(ac, environment=True, vectorized=True)(**args)
+    for node in (plain, vector):
+        assert float(ca.mmax(ca.fabs(node["residual"]))) < 1e-9   # the numeric Newton's 1e-10, over the same scale
+        for name, expected in (("thrust", out.rotor_thrust_n), ("torque", out.rotor_torque_nm),
+                               ("power", out.rotor_power_w), ("h_force", out.rotor_h_force_n)):
+            got = np.array(node[name]).ravel()
+            assert np.allclose(got, expected, rtol=1e-9, atol=1e-9), (name, got, expected)
+        assert np.allclose(np.array(node["xdot"]).ravel(), out.derivative, rtol=1e-9, atol=1e-9)
+    if index == 0:
+        assert np.allclose(out.rotor_h_force_n, 0.0)       # no edgewise stream in hover: no H
+    else:
+        assert np.all(np.abs(out.rotor_h_force_n[:2]) > 1.0)
+
+
+def test_compiled_edgewise_steps_fly_as_the_numeric_model(default_aircraft):
+    """The nominal plan's first 1.5 s (lift rotors at hover speed, the cruise rotor spinning,
+    u 0.1 → 2.3 m/s, where stalled inboard annuli have folds) flown by both simulators, at
+    200 Hz: the compiled steps (Newton on the annulus unknowns, re-seeded from the numeric
+    inflow where a solution vanished) land on the numeric model's trajectory. Not to
+    rounding: where a stalled inboard annulus has several solutions, the kernel stays on the
+    one it is on and the numeric model continues from the axial solution at every call (below
+    0.2 rad of edgewise angle), so their loads there differ (measured: u −1.1e-3 m/s, h −3e-6 m
+    after 1.5 s). Each step's physics is the numeric model's (the test above)."""
+    ac = dataclasses.replace(default_aircraft, rotor_flow="edgewise")
+    from evtol_planner.ocp.resimulate import schedule_from_plan
+
+    schedule = schedule_from_plan(json.loads(PLAN.read_text()))
+    speeds = schedule(np.arange(0.0, 1.5, 1 / 200))
+    runs = {}
+    for compiled in (True, False):
+        sim = Simulator(ac, step_s=1 / 200, compiled=compiled)
+        for s in speeds:
+            sim.set_rotor_speeds(s)
+            sim.step()
+        runs[compiled] = (sim.sim.state.copy(), sim.sim.energy_j, sim.fallback_steps, sim.last_outputs)
+    (x_c, e_c, fallbacks, out_c), (x_n, e_n, _, out_n) = runs[True], runs[False]
+    print("state diff", x_c - x_n, "energy rel", (e_c - e_n) / e_n, "fallbacks", fallbacks)
+    assert x_n[0] > 2.0                           # it flew: the lift rotors see an edgewise stream
+    assert abs(x_c[0] - x_n[0]) <= 5e-4 * x_n[0]
+    assert np.all(np.abs(x_c[1:4] - x_n[1:4]) <= 2e-4) and abs(x_c[5] - x_n[5]) <= 1e-4
+    assert abs(e_c - e_n) <= 1e-4 * e_n
+    assert fallbacks <= 3                         # nearly every step compiled (numeric: 300)
+    assert np.allclose(out_c.rotor_h_force_n, out_n.rotor_h_force_n, rtol=1e-3)     # measured 2.2e-4
