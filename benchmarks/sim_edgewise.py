@@ -49,6 +49,7 @@ def line(name, costs, sim):
     stepper = sim._edgewise_steps
     counts = "" if stepper is None else (f", {stepper.retried_steps} kernel retries, {sim.reseeded_steps} re-seeded, "
                                          f"{sim.fallback_steps} numeric steps")
+    counts += f" ({sim.unconverged_steps} of the numeric steps with an annulus unsolved)"
     return (f"{name}: {len(costs)} steps, per step median {np.median(costs) * 1e3:.2f} ms, p99 "
             f"{np.percentile(costs, 99) * 1e3:.2f} ms, max {costs.max() * 1e3:.1f} ms, {rate:.2f}x real time{counts}"), rate
 

@@ -151,6 +151,7 @@ class Simulator:
         self.fallback_steps = 0       # steps the compiled kernels did not converge: numeric
         self.retried_steps = 0        # kernel attempts that did not converge
         self.reseeded_steps = 0       # steps a kernel flew from freshly found canonical roots
+        self.unconverged_steps = 0    # numeric steps in edgewise flow whose annulus balances were not all met
         omega_hover = hover_trim(aircraft, float(aircraft.initial_state(altitude_m)[5]))[0]
         self.hover_speeds_rad_s = np.array([omega_hover, omega_hover, 0.0])     # lift at hover trim, cruise stopped
         self.reset()
@@ -427,9 +428,13 @@ class Simulator:
         h = self.step_s
         y = np.append(self.sim.state, self.sim.energy_j)
         k1, out = self._rhs(y)
-        k2, _ = self._rhs(y + 0.5 * h * k1)
-        k3, _ = self._rhs(y + 0.5 * h * k2)
-        k4, _ = self._rhs(y + h * k3)
+        k2, out2 = self._rhs(y + 0.5 * h * k1)
+        k3, out3 = self._rhs(y + 0.5 * h * k2)
+        k4, out4 = self._rhs(y + h * k3)
+        # the edgewise BEM can leave an annulus unsolved (edgewise_rotor_loads' ``converged``):
+        # the step is flown on its loads, and counted
+        self.unconverged_steps += any(o.converged is not None and not np.all(o.converged)
+                                      for o in (out, out2, out3, out4))
         y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         self.sim = SimState(self.sim.time_s + h, y[:6], float(y[6]))
         self._kernel_outputs, self._last_outputs = None, out

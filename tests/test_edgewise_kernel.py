@@ -90,3 +90,27 @@ def test_compiled_edgewise_steps_fly_as_the_numeric_model(default_aircraft):
     assert abs(e_c - e_n) <= 1e-4 * e_n
     assert fallbacks <= 3                         # nearly every step compiled (numeric: 300)
     assert np.allclose(out_c.rotor_h_force_n, out_n.rotor_h_force_n, rtol=1e-3)     # measured 2.2e-4
+
+
+def test_a_numeric_step_with_an_unsolved_annulus_is_counted(default_aircraft):
+    """Where the lift rotors fly at u 23.3 m/s and 77 rad/s in the nominal transition (edgewise
+    angle 0.19 rad), a stalled inboard annulus's balances have no solution that Newton meets
+    from the axial one: ``evaluate_model`` says so (``converged``), and a numeric step there is
+    counted in ``unconverged_steps``; in hover every annulus is solved."""
+    from evtol_planner.model.aircraft import hover_trim
+    from sim_node.simulator import SimState
+
+    ac = dataclasses.replace(default_aircraft, rotor_flow="edgewise")
+    state = np.array([23.326, 0.611, 0.059, 0.044, 90.5, 104.096])
+    speeds = np.array([77.06, 77.14, 108.66])
+    assert not evaluate_model(ac, state, speeds).converged
+    omega = hover_trim(ac)[0]
+    assert evaluate_model(ac, ac.initial_state(), [omega, omega, 0.0]).converged
+    sim = Simulator(ac, compiled=False)
+    sim.step()
+    assert sim.unconverged_steps == 0
+    sim.sim = SimState(1.0, state, 0.0)
+    sim.set_rotor_speeds(speeds)
+    sim._phi = None                   # a cold start, as the first evaluation at a state
+    sim.step()
+    assert sim.unconverged_steps == 1

@@ -85,6 +85,7 @@ class ModelOutputs:
     phi_rad: tuple = None        # (lift pair, cruise) warm starts: station inflow angles (axial flow), (v, u_θ) (edgewise)
     electrical_power_w: np.ndarray = None   # taken from the battery (powertrain.py); = power_w without one
     rotor_h_force_n: np.ndarray = None      # (..., 3) in-plane H-forces (edgewise flow), else None
+    converged: np.ndarray = None            # edgewise flow: every annulus's balances met (edgewise.py), else None
 
 
 def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None, environment=None,
@@ -136,7 +137,8 @@ def evaluate_model(aircraft: Aircraft, state, rotor_speeds_rad_s, phi_guess=None
         alpha_rad=extras["alpha_rad"], lift_n=extras["lift_n"],
         phi_rad=(lift.inflow, cruise.inflow) if edgewise else (lift.phi_rad, cruise.phi_rad),
         rotor_h_force_n=np.stack(np.broadcast_arrays(*[forces.h_force_front_n, forces.h_force_rear_n,
-                                                      forces.h_force_cruise_n]), -1) if edgewise else None)
+                                                      forces.h_force_cruise_n]), -1) if edgewise else None,
+        converged=np.all(lift.converged, axis=-1) & cruise.converged if edgewise else None)
 
 
 def hover_trim(aircraft: Aircraft, altitude_m=None):
