@@ -29,9 +29,9 @@ def compiler() -> str | None:
     return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
 
 
-def compiled_library(functions: list[ca.Function], name: str, flags=COMPILE_FLAGS) -> Path | None:
+def compiled_library(functions: list[ca.Function], name: str) -> Path | None:
     """Path of the shared library holding the given functions as C (built now if not cached),
-    or None without a C compiler (``flags``: the compiler's)."""
+    or None without a C compiler."""
     cc = compiler()
     if cc is None:
         return None
@@ -43,11 +43,11 @@ def compiled_library(functions: list[ca.Function], name: str, flags=COMPILE_FLAG
             generator.add(fn)
         generator.generate(tmp + os.sep)
         source = Path(tmp, f"{name}.c")
-        digest = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()[:16]
+        digest = hashlib.sha256(source.read_bytes() + " ".join(COMPILE_FLAGS).encode()).hexdigest()[:16]
         library = directory / f"{name}_{digest}.so"
         if not library.exists():
             partial = Path(tmp, library.name)
-            result = subprocess.run([cc, *flags, str(source), "-o", str(partial), "-lm"],
+            result = subprocess.run([cc, *COMPILE_FLAGS, str(source), "-o", str(partial), "-lm"],
                                     capture_output=True, text=True)
             if result.returncode != 0:
                 raise RuntimeError(f"compiling {name} failed: {result.stderr[-2000:]}")

@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from evtol_planner.model.airfoil import PIECE_ROWS, TablePolar
-from evtol_planner.compiled import COMPILE_FLAGS, compiled_library
+from evtol_planner.compiled import compiled_library
 from evtol_planner.model.symbolic import bem_node_function, rotor_groups
 
 NEWTON_ITERATIONS = (2, 1, 1, 1)   # per stage; stage 1 starts from the last step's end at new Ω
@@ -149,14 +149,14 @@ class CompiledStep:
     ``in_slices`` and ``out_slices`` (by name) locate each. Without a C compiler the CasADi
     function itself is called (same results, slower)."""
 
-    def __init__(self, fn: ca.Function, names_in, names_out, library_name: str, flags=COMPILE_FLAGS):
+    def __init__(self, fn: ca.Function, names_in, names_out, library_name: str):
         self.function = fn
         self.in_slices = _slices(names_in, [fn.nnz_in(i) for i in range(fn.n_in())])
         self.out_slices = _slices(names_out, [fn.nnz_out(i) for i in range(fn.n_out())])
         self.inputs = np.zeros(sum(fn.nnz_in(i) for i in range(fn.n_in())))
         self.outputs = np.zeros(sum(fn.nnz_out(i) for i in range(fn.n_out())))
         name = fn.name()
-        library = compiled_library([fn], library_name, flags)
+        library = compiled_library([fn], library_name)
         self._c = None
         if library is not None:
             self._lib = ctypes.CDLL(str(library))

@@ -272,14 +272,13 @@ class Simulator:
         its inflow."""
         stepper = self._edgewise_steps
         y = np.append(self.sim.state, self.sim.energy_j)
-        result = None
-        if stepper.z is not None:
-            result = stepper.step(y, self.speeds, self.step_s, self.env, self.elevator_rad)
+        carried = stepper.z is not None
+        result = stepper.step(y, self.speeds, self.step_s, self.env, self.elevator_rad) if carried else None
         if result is None:
             self._rhs(y)
             stepper.seed(self._phi)
             result = stepper.step(y, self.speeds, self.step_s, self.env, self.elevator_rad)
-            self.reseeded_steps += result is not None and stepper.retried_steps > 0
+            self.reseeded_steps += carried and result is not None
         if result is None:
             self.fallback_steps += 1
             self._numeric_step()
