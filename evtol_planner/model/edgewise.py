@@ -105,8 +105,8 @@ def blade_element(s, c, *terms, airfoil, ops=NUMPY):
 
 def azimuth_means(terms, psi, airfoil, ops):
     """⟨blade_element⟩ over the uniform azimuths ψ (the periodic trapezoid). numpy: ψ along a
-    new axis before the stations; CasADi: a sum over ψ (the simulator's kernel maps one
-    element function instead, model/symbolic.py)."""
+    new axis before the stations; CasADi: a sum over ψ (the simulator's kernel takes every
+    element at once instead, model/symbolic.py)."""
     if ops.name == "numpy":
         s, c = np.sin(psi)[:, None], np.cos(psi)[:, None]
         out = blade_element(s, c, *(np.asarray(a)[..., None, :] for a in terms), airfoil=airfoil, ops=ops)
