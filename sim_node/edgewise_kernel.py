@@ -23,11 +23,7 @@ import casadi as ca
 import numpy as np
 
 from evtol_planner.model.aircraft import ModelOutputs
-from evtol_planner.model.backend import CASADI
-from evtol_planner.model.bem import aerodynamic_speed_rad_s
-from evtol_planner.model.dynamics import rotor_axial_speeds_m_s, rotor_edgewise_speeds_m_s
-from evtol_planner.model.symbolic import edgewise_node_function, rotor_groups
-from evtol_planner.model.wind import air_relative_velocity_m_s
+from evtol_planner.model.symbolic import edgewise_node_function
 
 from .kernel import CompiledStep
 
@@ -74,7 +70,7 @@ def build_edgewise_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS, 
         dv, dt = -(d * f1 - b * f2) / det, -(a * f2 - c * f1) / det
         # the balances are over (V_tip² + V_x² + V_e²)c: a step no longer than half that speed
         length = ca.sqrt(dv**2 + dt**2)
-        lam = mask * ca.fmin(1.0, 0.5 * _speed_scale(aircraft, x, om, env) / ca.fmax(length, 1e-300))
+        lam = mask * ca.fmin(1.0, 0.5 * out["speed_scale"] / ca.fmax(length, 1e-300))
         return z + ca.vertcat(lam * dv, lam * dt)
     # Newton with the Jacobian at its own point (and that Jacobian); the chord step with a given one
     newton = ca.Function("ew_newton", [x, om, z, mask, env, de], [update(jac), jac])
@@ -108,17 +104,6 @@ def build_edgewise_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS, 
     worst = ca.fmax(ca.fmax(r1, r2), ca.fmax(r3, r4))
     return ca.Function("ew_step", [y, omega, z0, rate, solve, h, en, delta],
                        [y_next, z4, worst, k1, *loads, (z4 - z1) / h])
-
-
-def _speed_scale(aircraft, x, om, env):
-    """√(V_tip² + V_x² + V_e²) per station (rotor_groups order): the balances' speed scale."""
-    air = air_relative_velocity_m_s(x[0], x[1], x[2], env[0], env[1], CASADI)
-    axial, along = rotor_axial_speeds_m_s(*air), rotor_edgewise_speeds_m_s(*air)
-    parts = []
-    for i, (rotor, rows) in enumerate(rotor_groups(aircraft)):
-        tip = aerodynamic_speed_rad_s(om[i], CASADI) * rotor.radius_m
-        parts.append(ca.repmat(ca.sqrt(tip**2 + axial[i] ** 2 + along[i] ** 2), rows.stop - rows.start, 1))
-    return ca.vertcat(*parts)
 
 
 class EdgewiseStepKernel(CompiledStep):
