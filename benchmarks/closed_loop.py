@@ -4,6 +4,9 @@ directly).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/closed_loop.py [--out benchmarks/results/closed_loop_DATE]
 
+A scenario's ``rotor_flow`` is the simulator's alone: the planner keeps the config's axial
+maps, the sim flies the azimuthal BEM with its dynamic inflow (sim_node/edgewise_kernel.py).
+
 Targets (2-core machine): closed loop keeps the maximum altitude deviation ≤ 2 m and ends
 within 1 m/s of the final-speed target in every scenario; re-plan latency p95 ≤ 150 ms. The
 latency is the re-plan's solve time here (the ROS run adds its transport and the contention
@@ -13,6 +16,7 @@ Writes OUT.txt (the table) and OUT.json (every figure).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime as dt
 import json
 import os
@@ -30,16 +34,20 @@ SCENARIOS = {
     "vertical 1-cosine gust 5 m/s at 5 s (2 s)": {"gust_m_s": 5.0, "gust_start_s": 5.0, "gust_length_s": 2.0},
     "moderate turbulence (seed 1)": {"turbulence": "moderate", "seed": 1},
     "mass +5 %": {"mass_factor": 1.05},
+    # model error from physics the planner leaves out: its maps are axial, the sim's rotors
+    # see the edgewise stream (the azimuthal BEM with the dynamic inflow)
+    "rotors in edgewise flow (sim only)": {"rotor_flow": "edgewise"},
 }
 
 
 def main():
     from evtol_planner.config import load_aircraft
-    from evtol_planner.flight import REPLAN_LATENCY_S, fly
+    from evtol_planner.flight import PHYSICS_RATE_HZ, REPLAN_LATENCY_S, fly
     from evtol_planner.guidance import REPLAN_INTERVALS, GuidanceConfig
     from evtol_planner.ocp.cache import ProblemCache
     from evtol_planner.request import PlanRequest, resolve_request
     from sim_node.disturbances import Disturbance
+    from sim_node.simulator import Simulator
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / f"closed_loop_{dt.date.today()}"))
@@ -52,7 +60,11 @@ def main():
     for name, fields in SCENARIOS.items():
         for mode in ("open_loop", "closed_loop"):
             t0 = time.perf_counter()
-            flight = fly(cache, req, sol, Disturbance(**fields), GuidanceConfig(mode=mode))
+            world = dict(fields)
+            flow = world.pop("rotor_flow", None)
+            sim = None if flow is None else Simulator(dataclasses.replace(ac, rotor_flow=flow), 1.0 / PHYSICS_RATE_HZ,
+                                                      req.altitude_m)
+            flight = fly(cache, req, sol, Disturbance(**world), GuidanceConfig(mode=mode), simulator=sim)
             s = flight.summary(req.final_speed_m_s)
             s["wall_s"] = time.perf_counter() - t0
             results.setdefault(name, {})[mode] = s

@@ -105,6 +105,11 @@ def cmd_simulate(args):
     resim = resimulate(aircraft, schedule, duration, x0, rtol=args.rtol, atol=args.rtol, **hold)
     print(f"re-simulated {duration:.3f} s (DOP853, rtol {args.rtol:g}): E = {resim['energy_j'] / 1e6:.4f} MJ, "
           f"final speed {resim['final_speed_m_s']:.3f} m/s, final h {resim['states']['h_m'][-1]:.3f} m")
+    if resim["unconverged_evaluations"]:
+        first, last = resim["unconverged_time_span_s"]
+        print(f"warning: {resim['unconverged_evaluations']} of {resim['solver']['iterations']} model evaluations "
+              f"(t {first:.3f}-{last:.3f} s) left an annulus of the edgewise BEM unsolved: their loads are the "
+              f"Newton iterate's")
     if hold:
         print(f"with the pitch hold on the elevator (ocp/pitch_hold.py): largest feedback "
               f"{math.degrees(resim['pitch_hold']['max_feedback_elevator_rad']):.2f} deg (--no-pitch-hold: without)")

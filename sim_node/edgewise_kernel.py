@@ -1,21 +1,29 @@
-"""A compiled RK4 step of the edgewise physics (rotors resolved over azimuth), for real time.
+"""Compiled RK4 steps of the edgewise physics (rotors resolved over azimuth), for real time.
 
 The model is ``model.symbolic.edgewise_node_function`` in its vectorized form (the one
 definition, edgewise.py and eqs 1–6 with the H-forces; every blade element at once, the table
 polar as its own pieces found by index: exact). Each annulus has two unknowns z = (v, u_θ) and
-two balances f(z) = 0, independent of every other annulus, so Newton's Jacobian is 2 × 2 per
-station. Each RK4 stage starts from the previous stage's unknowns moved on by the last step's
-dz/dt, takes a fixed number of Newton steps (each no longer than half the section's speed
-scale, as the numeric Newton's) and evaluates the model there. The inflow is continued in
-time: near axial flow a stalled annulus can have several solutions, and the kernel stays on the
-one it is on, where the numeric model continues from the axial solution at every call below
-``edgewise.WARM_START_MIN_ANGLE_RAD`` (docs/model.md).
+two balances f(z), independent of every other annulus. Two ways to fly them:
+
+- **Dynamic inflow** (the simulator's default): z are states, each annulus's air accelerated
+  by its unbalanced loads with the apparent mass of Pitt & Peters's uniform mode
+  (``edgewise.inflow_rates``), integrated with the rigid body in one RK4. The equilibrium is
+  the quasi-steady model, each step is four model evaluations, and where a stalled inboard
+  annulus has several solutions or none (a fold) the lag carries it across: a solution
+  branch is chosen by the flow's history, as the air does.
+- **Quasi-steady**: f(z) = 0 at every RK4 stage. Newton's Jacobian is 2 × 2 per station.
+  Each stage starts from the previous stage's unknowns moved on by the last step's dz/dt,
+  takes a fixed number of Newton steps (each no longer than half the section's speed scale,
+  as the numeric Newton's) and evaluates the model there. The inflow is continued in time:
+  near axial flow a stalled annulus can have several solutions, and the kernel stays on the
+  one it is on, where the numeric model continues from the axial solution at every call
+  below ``edgewise.WARM_START_MIN_ANGLE_RAD`` (docs/model.md). A step is accepted only when
+  every solved station's normalized balance at every stage's end is below ``RESIDUAL_TOL``;
+  the simulator otherwise retries with the careful kernel, then from the numeric model's
+  inflow, then steps the numeric model.
 
 A station whose ``solve`` entry is 0 keeps its unknowns (a stalled plate of the numeric
-model: v = u_θ = 0, the blade elements alone). A step is accepted only when every solved
-station's normalized balance at every stage's end is below ``RESIDUAL_TOL``; the simulator
-otherwise retries with the careful kernel, then from the numeric model's inflow, then steps the
-numeric model.
+model: v = u_θ = 0, the blade elements alone).
 """
 from __future__ import annotations
 
@@ -31,6 +39,7 @@ NEWTON_ITERATIONS = (2, 1, 1, 1)   # per stage; stage 1 starts from the last ste
 CAREFUL_NEWTON_ITERATIONS = (4, 3, 3, 3)   # the retry of a step the fast kernel did not converge
 CAREFUL_STEPS_AFTER_FAILURE = 16   # steps flown by the careful kernel alone after the fast one failed
 RESIDUAL_TOL = 1e-8                # on the balances over their scale (the numeric Newton: 1e-10)
+EDGEWISE_INFLOWS = ("dynamic", "quasi_steady")
 STEP_INPUTS = ("y", "omega", "inflow", "inflow_rate", "solve", "h", "env", "elevator")
 STEP_OUTPUTS = ("y_next", "inflow", "residual", "ydot", "power", "thrust", "torque", "h_force", "alpha", "lift",
                 "inflow_rate")
@@ -106,25 +115,73 @@ def build_edgewise_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS, 
                        [y_next, z4, worst, k1, *loads, (z4 - z1) / h])
 
 
-class EdgewiseStepKernel(CompiledStep):
-    """The compiled edgewise step on flat buffers (``kernel.CompiledStep``)."""
+def build_dynamic_inflow_step_function(aircraft) -> ca.Function:
+    """The same inputs and outputs as ``build_edgewise_step_function``, with the annulus
+    unknowns z as states of the dynamic inflow (``edgewise.inflow_rates``: each annulus's air
+    accelerated by its unbalanced loads) in one RK4 over (y, z); ``inflow_rate`` is unused.
+    ``residual`` is the largest normalized balance at the step's start over the solved
+    stations: how far the inflow lags its quasi-steady solution. No Newton, so every step is
+    four model evaluations and always taken; the lags' time constants along the nominal
+    transition are 6–310 ms, against the 5 ms step (RK4 is stable to 2.78/|λ|)."""
+    node = edgewise_node_function(aircraft, environment=True, vectorized=True)
+    n = node.size1_in("inflow") // 2
+    p = ca.DM([aircraft.mass_kg, aircraft.lift_rotor.radius_m, aircraft.cruise_rotor.radius_m])
+    x, om, z = ca.MX.sym("x", 6), ca.MX.sym("om", 3), ca.MX.sym("z", 2 * n)
+    mask, env, de = ca.MX.sym("solve", n), ca.MX.sym("env", node.size1_in("env")), ca.MX.sym("elevator")
+    out = node(state=x, omega=om, inflow=z, p=p, elevator=de, env=env)
+    solved = ca.vertcat(mask, mask)
+    model = ca.Function("ewd_model", [x, om, z, mask, env, de],
+                        [ca.vertcat(out["xdot"], out["total_power"]), solved * out["inflow_rate"],
+                         ca.mmax(solved * ca.fabs(out["residual"])), out["power"], out["thrust"], out["torque"],
+                         out["h_force"], out["alpha"], out["lift"]])
+    y, omega, z0, h = ca.MX.sym("y", 7), ca.MX.sym("omega", 3), ca.MX.sym("inflow", 2 * n), ca.MX.sym("h")
+    rate, solve = ca.MX.sym("inflow_rate", 2 * n), ca.MX.sym("solve", n)
+    en, delta = ca.MX.sym("env", node.size1_in("env")), ca.MX.sym("elevator")
 
-    def __init__(self, aircraft, newton_iterations=NEWTON_ITERATIONS, careful=False):
-        fn = build_edgewise_step_function(aircraft, newton_iterations, careful)
+    def f(y_k, z_k):
+        return model(y_k[:6], omega, z_k, solve, en, delta)
+
+    k1, l1, residual, *loads = f(y, z0)
+    k2, l2, *_ = f(y + h / 2 * k1, z0 + h / 2 * l1)
+    k3, l3, *_ = f(y + h / 2 * k2, z0 + h / 2 * l2)
+    k4, l4, *_ = f(y + h * k3, z0 + h * l3)
+    y_next = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    z_next = z0 + h / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
+    return ca.Function("ewd_step", [y, omega, z0, rate, solve, h, en, delta],
+                       [y_next, z_next, residual, k1, *loads, l1])
+
+
+class EdgewiseStepKernel(CompiledStep):
+    """The compiled edgewise step on flat buffers (``kernel.CompiledStep``); ``dynamic``: the
+    dynamic inflow's (``build_dynamic_inflow_step_function``)."""
+
+    def __init__(self, aircraft, newton_iterations=NEWTON_ITERATIONS, careful=False, dynamic=False):
+        if dynamic:
+            fn, tag = build_dynamic_inflow_step_function(aircraft), "dyn"
+        else:
+            fn = build_edgewise_step_function(aircraft, newton_iterations, careful)
+            tag = "n" + "".join(map(str, np.atleast_1d(newton_iterations))) + ("c" if careful else "")
         self.n_inflow = fn.size1_in(2)
-        tag = "".join(map(str, np.atleast_1d(newton_iterations))) + ("c" if careful else "")
-        super().__init__(fn, STEP_INPUTS, STEP_OUTPUTS, f"ew_step_{aircraft.name}_{self.n_inflow}_n{tag}")
+        super().__init__(fn, STEP_INPUTS, STEP_OUTPUTS, f"ew_step_{aircraft.name}_{self.n_inflow}_{tag}")
 
 
 class EdgewiseStepper:
     """The simulator's compiled steps in edgewise flow and what they carry from one step to the
-    next: the annulus unknowns z, dz/dt and the solve mask. ``step`` tries the fast kernel,
-    then the careful one (a Jacobian at every Newton step, more of them); None when neither
-    converged (the simulator then re-seeds from the numeric inflow, ``seed``)."""
+    next: the annulus unknowns z, dz/dt and the solve mask. ``inflow``: "dynamic" (the
+    dynamic inflow's kernel, every step taken unless it is not finite) or "quasi_steady"
+    (``step`` tries the fast kernel, then the careful one: a Jacobian at every Newton step,
+    more of them). ``step`` gives None when no kernel's step was accepted (the simulator then
+    re-seeds from the numeric inflow, ``seed``)."""
 
-    def __init__(self, aircraft):
-        self.fast = EdgewiseStepKernel(aircraft)
-        self.careful = EdgewiseStepKernel(aircraft, CAREFUL_NEWTON_ITERATIONS, careful=True)
+    def __init__(self, aircraft, inflow="dynamic"):
+        if inflow not in EDGEWISE_INFLOWS:
+            raise ValueError(f"field 'edgewise_inflow' = {inflow!r} must be one of {list(EDGEWISE_INFLOWS)}")
+        self.dynamic = inflow == "dynamic"
+        if self.dynamic:
+            self.fast = self.careful = EdgewiseStepKernel(aircraft, dynamic=True)
+        else:
+            self.fast = EdgewiseStepKernel(aircraft)
+            self.careful = EdgewiseStepKernel(aircraft, CAREFUL_NEWTON_ITERATIONS, careful=True)
         self.n_lift = aircraft.lift_rotor.num_evaluated
         self.z = None
         self.retried_steps = 0
@@ -142,7 +199,9 @@ class EdgewiseStepper:
         kernel failed, the careful one flies the next steps alone (a fold of an annulus's
         balances is near, where Newton converges slowly)."""
         kernels = (self.fast, self.careful)
-        if self.careful_left > 0:
+        if self.dynamic:
+            kernels = (self.fast,)
+        elif self.careful_left > 0:
             self.careful_left -= 1
             kernels = kernels[1:]
         for kernel in kernels:
@@ -151,7 +210,7 @@ class EdgewiseStepper:
                                 ("solve", self.solve), ("h", step_s), ("env", env), ("elevator", elevator_rad)):
                 inputs[si[name]] = value
             out = kernel.run()
-            if out[so["residual"]][0] < RESIDUAL_TOL and np.isfinite(out).all():
+            if (self.dynamic or out[so["residual"]][0] < RESIDUAL_TOL) and np.isfinite(out).all():
                 result = {name: out[sl].copy() for name, sl in so.items()}
                 self.z, self.rate = result["inflow"], result["inflow_rate"]
                 return result

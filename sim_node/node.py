@@ -34,6 +34,7 @@ from evtol_msgs.srv import SetDisturbance
 from evtol_planner.config import load_aircraft
 from evtol_planner.model.wind import air_relative_velocity_m_s
 from sim_node.disturbances import Disturbance, DisturbanceError
+from sim_node.edgewise_kernel import EDGEWISE_INFLOWS
 from evtol_planner import names
 from evtol_planner.diagnostics import ERROR, OK, WARN, TaskDiagnostics
 from sim_node.simulator import SetpointError, SetpointSchedule, Simulator, validate_elevator, validate_setpoint
@@ -76,6 +77,8 @@ class SimNode(Node):
         self.declare_parameter("altitude_m", 0.0, _range(0.0, 5000.0, "initial altitude (0 = config)"))
         self.declare_parameter("setpoint_buffer_s", 0.05, _range(0.0, 5.0, "start this long after the first setpoint "
                                                                 "so later ones are queued before they are due"))
+        self.declare_parameter("edgewise_inflow", "dynamic", ParameterDescriptor(
+            description="annulus inflow of a rotor_flow: edgewise aircraft: dynamic or quasi_steady", read_only=True))
         gp = lambda n: self.get_parameter(n).value
         disturbance = self._declare_disturbance()
         self.aircraft = load_aircraft(gp("config") or None)
@@ -83,7 +86,11 @@ class SimNode(Node):
         self.rtf = float(gp("real_time_factor"))
         self.timeout_s = float(gp("setpoint_timeout_s"))
         self.buffer_s = float(gp("setpoint_buffer_s"))
-        self.sim = Simulator(self.aircraft, 1.0 / self.rate_hz, gp("altitude_m") or None, disturbance=disturbance)
+        if gp("edgewise_inflow") not in EDGEWISE_INFLOWS:
+            raise SystemExit(f"evtol-sim-node: error: parameter 'edgewise_inflow' = {gp('edgewise_inflow')!r} "
+                             f"must be one of {list(EDGEWISE_INFLOWS)}")
+        self.sim = Simulator(self.aircraft, 1.0 / self.rate_hz, gp("altitude_m") or None, disturbance=disturbance,
+                             edgewise_inflow=gp("edgewise_inflow"))
         publish_rate = min(float(gp("publish_rate_hz")) or self.rate_hz, TELEMETRY_WALL_MAX_HZ / self.rtf)
         self.publish_every = max(1, round(self.rate_hz / publish_rate))
         self.publish_period_s = self.publish_every / self.rate_hz

@@ -16,7 +16,7 @@ from evtol_planner.model.pitch import elevator_limit_rad
 from evtol_planner.model.wind import air_relative_velocity_m_s
 
 from .disturbances import Disturbance, DisturbanceField
-from .edgewise_kernel import EdgewiseStepper
+from .edgewise_kernel import EDGEWISE_INFLOWS, EdgewiseStepper
 from .kernel import CAREFUL_NEWTON_ITERATIONS, RESIDUAL_TOL, StepKernel, phi_vector
 
 CAREFUL_STEPS_AFTER_FAILURE = 16    # single careful steps after the fast kernel failed (a fold near)
@@ -129,19 +129,25 @@ class Simulator:
     """RK4 over the numeric model. With ``compiled`` (the default) a step runs as compiled C
     (sim_node/kernel.py: Newton on the BEM angles from predicted ones, the table polar as its
     exact local spline pieces); a step the kernels do not converge is redone with the bracketed
-    numeric solve (counted in ``fallback_steps``)."""
+    numeric solve (counted in ``fallback_steps``). In edgewise flow (``rotor_flow``) the
+    compiled step is edgewise_kernel.py's, with the annulus inflow ``edgewise_inflow``:
+    "dynamic" (states with the apparent mass of Pitt–Peters's uniform mode) or "quasi_steady"
+    (solved at every stage, as the numeric model)."""
 
     def __init__(self, aircraft: Aircraft, step_s: float = 1 / 200, altitude_m=None, compiled: bool = True,
-                 disturbance: Disturbance | None = None):
+                 disturbance: Disturbance | None = None, edgewise_inflow: str = "dynamic"):
         if not 0 < step_s <= 0.1:
             raise ValueError(f"field 'step_s' = {step_s} is outside the allowed range (0, 0.1]")
+        if edgewise_inflow not in EDGEWISE_INFLOWS:
+            raise ValueError(f"field 'edgewise_inflow' = {edgewise_inflow!r} must be one of {list(EDGEWISE_INFLOWS)}")
         self.aircraft = aircraft
         self.step_s = step_s
         self.altitude_m = altitude_m
         self.disturbance = disturbance or Disturbance()
-        # rotors in edgewise flow: the azimuthal BEM's compiled step (edgewise_kernel.py)
+        # rotors in edgewise flow: the azimuthal BEM's compiled step (edgewise_kernel.py), its
+        # inflow dynamic or quasi-steady (``edgewise_inflow``; the numeric model's: quasi-steady)
         self._edgewise = aircraft.rotor_flow == "edgewise"
-        self._edgewise_steps = EdgewiseStepper(aircraft) if compiled and self._edgewise else None
+        self._edgewise_steps = EdgewiseStepper(aircraft, edgewise_inflow) if compiled and self._edgewise else None
         self._kernel = self._careful_kernel = None
         self._batch = None
         if compiled and not self._edgewise:

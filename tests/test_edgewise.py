@@ -270,3 +270,43 @@ def test_near_axial_flow_every_solve_continues_from_the_axial_solution(default_a
     near = edgewise_rotor_loads(lift, 100.0 / lift.radius_m, 0.0, edgewise + 0.1, RHO, start=base.inflow)
     again = edgewise_rotor_loads(lift, 100.0 / lift.radius_m, 0.0, edgewise + 0.1, RHO)
     assert near.converged and abs(near.thrust_n / again.thrust_n - 1) < 1e-6
+
+
+def test_resimulation_counts_the_evaluations_with_an_annulus_unsolved(default_aircraft, monkeypatch):
+    """``resimulate`` in edgewise flow reports how many model evaluations left an annulus's
+    balances unmet, and when: none in hover at trim; those the model reports (here: a window
+    of time made to report so) with their time span; None in axial flow."""
+    from evtol_planner.model import aircraft as aircraft_module
+    from evtol_planner.model.aircraft import hover_trim
+    from evtol_planner.ocp import resimulate as resim_module
+
+    ac = dataclasses.replace(default_aircraft, rotor_flow="edgewise")
+    omega = hover_trim(ac)[0]
+
+    def schedule(t):
+        return np.broadcast_to([omega, omega, 0.0], np.shape(t) + (3,)).copy()
+    schedule.elevator_rad = lambda t: 0.0 * np.asarray(t)
+    x0 = ac.initial_state()
+    run = resim_module.resimulate(ac, schedule, 0.05, x0, output_times=[0.0, 0.05])
+    assert run["unconverged_evaluations"] == 0 and run["unconverged_time_span_s"] is None
+    axial = resim_module.resimulate(default_aircraft, schedule, 0.05, x0, output_times=[0.0, 0.05])
+    assert axial["unconverged_evaluations"] is None
+    clock = {"t": 0.0}
+    real = aircraft_module.evaluate_model
+
+    def reporting(aircraft, state, speeds, **kw):
+        out = real(aircraft, state, speeds, **kw)
+        if 0.02 <= clock["t"] <= 0.03 and out.converged is not None:
+            out = dataclasses.replace(out, converged=np.zeros_like(out.converged, dtype=bool))
+        return out
+
+    monkeypatch.setattr(resim_module, "evaluate_model", reporting)
+    original = schedule
+
+    def timed(t):
+        clock["t"] = float(np.max(t))
+        return original(t)
+    timed.elevator_rad = schedule.elevator_rad
+    run = resim_module.resimulate(ac, timed, 0.05, x0, output_times=[0.0, 0.05])
+    first, last = run["unconverged_time_span_s"]
+    assert run["unconverged_evaluations"] > 0 and 0.02 <= first <= last <= 0.03

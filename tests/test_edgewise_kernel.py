@@ -61,7 +61,7 @@ def test_the_casadi_form_is_the_numeric_model(default_aircraft, index):
         assert np.all(np.abs(out.rotor_h_force_n[:2]) > 1.0)
 
 
-def test_compiled_edgewise_steps_fly_as_the_numeric_model(default_aircraft):
+def test_compiled_quasi_steady_steps_fly_as_the_numeric_model(default_aircraft):
     """The nominal plan's first 1.5 s (lift rotors at hover speed, the cruise rotor spinning,
     u 0.1 → 2.3 m/s, where stalled inboard annuli have folds) flown by both simulators, at
     200 Hz: the compiled steps (Newton on the annulus unknowns, re-seeded from the numeric
@@ -77,7 +77,7 @@ def test_compiled_edgewise_steps_fly_as_the_numeric_model(default_aircraft):
     speeds = schedule(np.arange(0.0, 1.5, 1 / 200))
     runs = {}
     for compiled in (True, False):
-        sim = Simulator(ac, step_s=1 / 200, compiled=compiled)
+        sim = Simulator(ac, step_s=1 / 200, compiled=compiled, edgewise_inflow="quasi_steady")
         for s in speeds:
             sim.set_rotor_speeds(s)
             sim.step()
@@ -103,7 +103,8 @@ def test_a_numeric_step_with_an_unsolved_annulus_is_counted(default_aircraft):
     ac = dataclasses.replace(default_aircraft, rotor_flow="edgewise")
     state = np.array([23.326, 0.611, 0.059, 0.044, 90.5, 104.096])
     speeds = np.array([77.06, 77.14, 108.66])
-    assert not evaluate_model(ac, state, speeds).converged
+    cold = evaluate_model(ac, state, speeds)
+    assert not cold.converged
     omega = hover_trim(ac)[0]
     assert evaluate_model(ac, ac.initial_state(), [omega, omega, 0.0]).converged
     sim = Simulator(ac, compiled=False)
@@ -114,3 +115,87 @@ def test_a_numeric_step_with_an_unsolved_annulus_is_counted(default_aircraft):
     sim._phi = None                   # a cold start, as the first evaluation at a state
     sim.step()
     assert sim.unconverged_steps == 1
+    # the dynamic inflow steps on from there, compiled: its lag carries the annulus over
+    dyn = Simulator(ac)
+    dyn.sim = SimState(1.0, state, 0.0)
+    dyn.set_rotor_speeds(speeds)
+    for _ in range(40):
+        dyn.step()
+    assert dyn.fallback_steps == 0 and np.all(np.isfinite(dyn.sim.state))
+    # 0.2 s on, u has moved as the numeric model's u̇ there says (measured 0.351 m/s against 0.2 u̇)
+    assert abs(dyn.sim.state[0] - state[0] - 0.2 * cold.derivative[0]) < 0.05, (dyn.sim.state[0], cold.derivative[0])
+
+
+def test_the_annulus_apparent_mass_is_the_disk_s(default_aircraft):
+    """∫ m' dr over each rotor's own quadrature is (8/3) R (R² − R_hub²): Lamb's (8/3) ρR³ of a
+    disk (Pitt–Peters's uniform mode) spread by area, less the hub's share. Within 1 %: the
+    quadrature is the loads', whose ends at the hub and tip carry zero load, and m' is not
+    zero there (measured −0.37 %)."""
+    from evtol_planner.model.bem import station_geometry
+    from evtol_planner.model.edgewise import annulus_apparent_mass_m2
+
+    for rotor in (default_aircraft.lift_rotor, default_aircraft.cruise_rotor):
+        geom = station_geometry(rotor)
+        got = float(np.sum(annulus_apparent_mass_m2(geom) * geom.weight))
+        radius, hub = rotor.radius_m, rotor.hub_radius_m
+        assert got == pytest.approx(8.0 / 3.0 * radius * (radius**2 - hub**2), rel=1e-2)
+
+
+@pytest.mark.parametrize("index", range(1, len(POINTS)))
+def test_the_dynamic_inflow_settles_on_the_quasi_steady_solution(default_aircraft, index):
+    """At a fixed flight state the dynamic inflow (edgewise.inflow_rates) started 20 % off the
+    numeric model's annulus solution returns to it: f(z*) = 0 is its equilibrium, every
+    eigenvalue of ∂ż/∂z there has a negative real part (stable), and integrated over 8 s
+    (CVODES) the loads are the numeric model's."""
+    ac = dataclasses.replace(default_aircraft, rotor_flow="edgewise")
+    state, speeds, env = (np.array(POINTS[index][0]), np.array(POINTS[index][1]), POINTS[index][2])
+    out = evaluate_model(ac, state, speeds, environment=env)
+    z_star = inflow_vector(out.phi_rad)
+    node = edgewise_node_function(ac, environment=True, vectorized=True)
+    p = [ac.mass_kg, ac.lift_rotor.radius_m, ac.cruise_rotor.radius_m]
+    solved = np.tile((z_star[:len(z_star) // 2] != 0) | (z_star[len(z_star) // 2:] != 0), 2).astype(float)
+    z = ca.MX.sym("z", len(z_star))
+    at = node(state=state, omega=speeds, inflow=z, p=p, elevator=0.0, env=_env_vector(env))
+    rate = solved * at["inflow_rate"]
+    rates = ca.Function("rates", [z], [rate, ca.jacobian(rate, z)])
+    r0, jac = (np.array(a) for a in rates(z_star))
+    assert np.max(np.abs(r0)) < 1e-6                      # m/s²: the balances' 1e-10, over m'
+    keep = solved.astype(bool)
+    eigenvalues = np.linalg.eigvals(jac[np.ix_(keep, keep)])
+    assert np.all(eigenvalues.real < 0), eigenvalues.real.max()
+    flow = ca.integrator("inflow", "cvodes", {"x": z, "ode": rate}, 0.0, 8.0, {"abstol": 1e-10, "reltol": 1e-10})
+    z_end = np.array(flow(x0=np.where(keep, 0.8 * z_star, z_star))["xf"]).ravel()
+    settled = node(state=state, omega=speeds, inflow=z_end, p=p, elevator=0.0, env=_env_vector(env))
+    for name, expected in (("thrust", out.rotor_thrust_n), ("torque", out.rotor_torque_nm),
+                           ("h_force", out.rotor_h_force_n)):
+        got = np.array(settled[name]).ravel()
+        assert np.allclose(got, expected, rtol=1e-6, atol=1e-6), (name, got, expected)
+
+
+def test_the_dynamic_inflow_flies_the_transition_start_compiled(default_aircraft):
+    """The nominal plan's first 1.5 s flown with the dynamic inflow (the simulator's default):
+    every step compiled (no retry, no numeric step, where the quasi-steady kernel needs both),
+    and the flight close to the quasi-steady one; the lag of the inflow behind the spin-up
+    costs a little speed (measured: u −0.041 m/s, −0.9 %; h −2.1 mm; energy −0.21 %). A bad
+    ``edgewise_inflow`` is refused, naming the field and its choices."""
+    ac = dataclasses.replace(default_aircraft, rotor_flow="edgewise")
+    from evtol_planner.ocp.resimulate import schedule_from_plan
+
+    schedule = schedule_from_plan(json.loads(PLAN.read_text()))
+    speeds = schedule(np.arange(0.0, 1.5, 1 / 200))
+    runs = {}
+    for inflow in ("dynamic", "quasi_steady"):
+        sim = Simulator(ac, step_s=1 / 200, edgewise_inflow=inflow)
+        for s in speeds:
+            sim.set_rotor_speeds(s)
+            sim.step()
+        runs[inflow] = sim
+    dyn, qs = runs["dynamic"], runs["quasi_steady"]
+    x_d, x_q = dyn.sim.state, qs.sim.state
+    print("dynamic - quasi-steady", x_d - x_q, "energy rel", dyn.sim.energy_j / qs.sim.energy_j - 1)
+    assert dyn.fallback_steps == 0 and dyn._edgewise_steps.retried_steps == 0
+    assert qs._edgewise_steps.retried_steps > 0           # where the quasi-steady kernel retries
+    assert -0.02 * x_q[0] < x_d[0] - x_q[0] < 0.0          # the lag: a little slower, not faster
+    assert abs(x_d[5] - x_q[5]) < 0.01 and abs(dyn.sim.energy_j / qs.sim.energy_j - 1) < 5e-3
+    with pytest.raises(ValueError, match="edgewise_inflow.*dynamic.*quasi_steady"):
+        Simulator(ac, edgewise_inflow="pitt")

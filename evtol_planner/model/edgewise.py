@@ -150,6 +150,26 @@ def annulus_balances(v, u_theta, omega, axial, edgewise, rotor: Rotor, geom, psi
     return f_thrust, f_torque, (thrust_be, torque_be, h_be)
 
 
+def annulus_apparent_mass_m2(geom):
+    """Apparent mass per unit radius over ρ of each annulus, m'/ρ = (16/3) R r in m²: the
+    apparent mass of a disk accelerating normal to itself, (8/3) ρ R³ (Lamb; the uniform mode of
+    Pitt & Peters's dynamic inflow, 1981; Leishman ch. 10), spread over the disk by area,
+    8ρR/(3π) per unit area. Over a disk without hub, ∫ m' dr = (8/3) ρ R³."""
+    return 16.0 / 3.0 * geom.radius * geom.r
+
+
+def inflow_rates(f_thrust, f_torque, geom):
+    """(dv/dt, du_θ/dt) per annulus of the dynamic inflow: each annulus's air accelerated by
+    its unbalanced loads (``annulus_balances``), m' v̇ = f_thrust and m' r u̇_θ = f_torque, with
+    the same apparent mass m' (``annulus_apparent_mass_m2``) for the swirl. The equilibrium
+    (f = 0) is the quasi-steady solution, and near it both balances fall with their own unknown
+    (more inflow, more momentum and less blade thrust), so the lag is stable. The momentum
+    term alone gives the axial inflow the time constant (2/(3π)) R/(F v) in hover and
+    (8/(3π)) R/(F U) in fast flow (U ≫ v)."""
+    mass = annulus_apparent_mass_m2(geom)
+    return f_thrust / mass, f_torque / (mass * geom.r)
+
+
 def _axial_start(rotor, geom, omega, axial):
     """(v, u_θ, momentum) of the axial BEM's canonical solution (bem.py, eqs 14–16) per
     station; where momentum theory has no solution there (a stopped rotor in deep descent)

@@ -33,7 +33,7 @@ from .rotor_map_2d import TAYLOR_TERMS, edgewise_angle_rad, edgewise_reference_s
 BEM_NODE_OUTPUTS = ("xdot", "power", "residual", "alpha", "lift", "thrust", "torque", "total_power",
                     "electrical_power")
 EDGEWISE_NODE_OUTPUTS = ("xdot", "power", "residual", "alpha", "lift", "thrust", "torque", "h_force", "total_power",
-                         "electrical_power", "speed_scale")
+                         "electrical_power", "speed_scale", "inflow_rate")
 MAP_NODE_OUTPUTS = ("xdot", "power", "alpha", "lift", "thrust", "torque", "total_power", "upper_power",
                     "electrical_power")
 MAP_DATA_ROWS = 10   # per rotor: ψ0, then value, slope, curvature of c_T, c_Q and c_Q⁺
@@ -135,10 +135,12 @@ def edgewise_node_function(aircraft, environment=False, vectorized=False) -> ca.
     (edgewise.py). ``inflow`` holds each annulus's unknowns, v of every station of the front,
     rear and cruise rotor (``rotor_groups`` order), then u_θ of each; ``residual`` is the
     annulus balances (thrust's, then torque's) over their scale (V_tip² + V_x² + V_e²)·c, as
-    the numeric Newton measures them (``speed_scale``: √(V_tip² + V_x² + V_e²) per station). Loads T = ρ∫B/2 c⟨W²C_x⟩dr, Q, P = QΩ and H per rotor, ẋ
+    the numeric Newton measures them (``speed_scale``: √(V_tip² + V_x² + V_e²) per station);
+    ``inflow_rate`` is d(inflow)/dt of the dynamic inflow (``edgewise.inflow_rates``). Loads
+    T = ρ∫B/2 c⟨W²C_x⟩dr, Q, P = QΩ and H per rotor, ẋ
     with the H-forces (eqs 1–2, 19–21). ``env`` as in ``bem_node_function``. ``vectorized``
     (the simulator's kernel): MX, every blade element at once (``_vector_azimuth_means``)."""
-    from .edgewise import annulus_balances, azimuth_means, azimuths_rad
+    from .edgewise import annulus_balances, azimuth_means, azimuths_rad, inflow_rates
 
     groups = rotor_groups(aircraft)
     n = groups[-1][1].stop
@@ -155,6 +157,7 @@ def edgewise_node_function(aircraft, environment=False, vectorized=False) -> ca.
     psi = azimuths_rad()
     means = _vector_azimuth_means if vectorized else azimuth_means
     thrusts, torques, powers, h_forces, f_thrust, f_torque, speeds = [], [], [], [], [], [], []
+    v_rates, theta_rates = [], []
     for i, (rotor, rows) in enumerate(groups):
         geom = station_geometry(rotor, radius[i], column=True)
         om, vx, ve = omega[i], axial[i], along[i]
@@ -164,6 +167,9 @@ def edgewise_node_function(aircraft, environment=False, vectorized=False) -> ca.
         speeds.append(ca.repmat(ca.sqrt(speed2), rows.stop - rows.start, 1))
         f_thrust.append(f1 / (speed2 * geom.chord))
         f_torque.append(f2 / (speed2 * geom.chord))
+        v_rate, theta_rate = inflow_rates(f1, f2, geom)
+        v_rates.append(v_rate)
+        theta_rates.append(theta_rate)
         thrust, torque = integrate_loads(rho * thrust_be, rho * torque_be, geom, CASADI)
         h_force = rho * ca.sum1(h_be * geom.weight)
         if env is not None:
@@ -175,7 +181,8 @@ def edgewise_node_function(aircraft, environment=False, vectorized=False) -> ca.
     mp = p if env is None else ca.vertcat(p[0] * env[2], p[1], p[2])
     out = _dynamics_outputs(aircraft, x, mp, thrusts, powers, elevator, air, h_forces=h_forces)
     out.update(power=ca.vertcat(*powers), residual=ca.vertcat(*f_thrust, *f_torque), thrust=ca.vertcat(*thrusts),
-               torque=ca.vertcat(*torques), h_force=ca.vertcat(*h_forces), speed_scale=ca.vertcat(*speeds))
+               torque=ca.vertcat(*torques), h_force=ca.vertcat(*h_forces), speed_scale=ca.vertcat(*speeds),
+               inflow_rate=ca.vertcat(*v_rates, *theta_rates))
     inputs = {"state": x, "omega": omega, "inflow": inflow, "p": p, "elevator": elevator,
               **({"env": env} if env is not None else {})}
     return ca.Function("edgewise_node", list(inputs.values()), ca.cse([out[k] for k in EDGEWISE_NODE_OUTPUTS]),

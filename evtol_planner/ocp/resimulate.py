@@ -25,7 +25,8 @@ def schedule_from_plan(plan: dict, aircraft: Aircraft | None = None) -> ControlS
 def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, rtol=1e-8, atol=1e-8,
                output_times=None, pitch_hold: PitchHold | None = None, reference=None):
     """Integrates [state, energy] under ``schedule(t)`` (and ``schedule.elevator_rad(t)``)
-    → dict in the plan's schema. With ``pitch_hold`` (an aircraft with a tail) the elevator
+    → dict in the plan's schema; in edgewise flow it counts the model evaluations whose annulus
+    balances were not all met (``unconverged_evaluations``). With ``pitch_hold`` (an aircraft with a tail) the elevator
     adds its feedback on the pitch errors against ``reference`` = (time_s, states (K × 6)) of
     the plan, and the result reports the largest feedback (``pitch_hold``)."""
     last_phi = [None]
@@ -39,10 +40,14 @@ def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, r
         plan_state = [np.interp(t, ref_t, ref_x[:, i]) for i in range(6)]
         return pitch_hold.elevator_rad(aircraft, y, plan_state, planned)
 
+    unsolved = []      # edgewise flow: times of evaluations with an annulus unsolved
+
     def rhs(t, y):
         # the previous evaluation's inflow angles start each bracketed search tight
         out = evaluate_model(aircraft, y[:6], schedule(t), phi_guess=last_phi[0], elevator_rad=elevator(t, y))
         last_phi[0] = out.phi_rad
+        if out.converged is not None and not np.all(out.converged):
+            unsolved.append(float(t))
         return np.concatenate([out.derivative, [out.power_w, out.electrical_power_w]])
 
     t_eval = np.linspace(0.0, duration_s, 301) if output_times is None else np.asarray(output_times)
@@ -69,6 +74,10 @@ def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, r
         "final_speed_m_s": float(horizontal_speed_m_s(final[0], final[1], final[2])),
         "solver": {"status": "solve_ivp " + ("success" if sol.success else "failed"), "iterations": int(sol.nfev),
                    "wall_time_s": None},
+        # edgewise flow: the model evaluations with an annulus's balances unmet (their loads are
+        # the Newton iterate's) and the span of their times; None in axial flow
+        "unconverged_evaluations": len(unsolved) if aircraft.rotor_flow == "edgewise" else None,
+        "unconverged_time_span_s": [min(unsolved), max(unsolved)] if unsolved else None,
         "time_s": sol.t.tolist(),
         "states": {n: states[:, i].tolist() for i, n in enumerate(STATE_NAMES)},
         "rotor_speed_rad_s": {g: speeds[:, i].tolist() for i, g in enumerate(ROTOR_GROUPS)},

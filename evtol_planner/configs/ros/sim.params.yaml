@@ -10,6 +10,7 @@
     setpoint_timeout_s: 0.5          # WARN when setpoints stop
     altitude_m: 0.0                  # initial altitude (0 = the aircraft's mission)
     setpoint_buffer_s: 0.05          # jitter buffer (wall s) after a stream's first setpoint
+    edgewise_inflow: dynamic         # rotor_flow edgewise: dynamic or quasi_steady annulus inflow
     wind_x_m_s: 0.0                  # steady wind along the flight direction (a headwind is negative)
     wind_h_m_s: 0.0                  # steady wind, up
     gust_m_s: 0.0                    # 1-cosine gust amplitude
