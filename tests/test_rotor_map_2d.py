@@ -1,6 +1,7 @@
 """Edgewise rotor maps (model/rotor_map_2d.py): the scaling premise in two angles, the axial
 limit, the parities in χ, and the point data the optimizer differentiates. A coarse table
-(ψ every 0.025 rad, χ every 0.15 rad, knots every 0.075 rad) keeps the tabulation to a minute;
+(ψ every 0.025 rad, χ every 0.15 rad to 1.5 and the shipped table's top row, knots every
+0.075 rad) keeps the tabulation to a minute;
 every property here but the plan's holds for any table."""
 import dataclasses
 
@@ -10,12 +11,12 @@ import pytest
 
 from evtol_planner.model.edgewise import edgewise_rotor_loads
 from evtol_planner.model.rotor_map import rotor_map
-from evtol_planner.model.rotor_map_2d import (EdgewiseRotorMap, edgewise_angle_rad,
+from evtol_planner.model.rotor_map_2d import (CHI_LIMIT_RAD, EdgewiseRotorMap, edgewise_angle_rad,
                                               edgewise_reference_speed_squared_m2_s2, tabulate_edgewise_coefficients)
 from evtol_planner.model.rotor_map import advance_angle_rad
 
 PSI = np.linspace(-1.55, 1.55, 125)
-CHI = np.linspace(0.0, 1.5, 11)
+CHI = np.append(np.linspace(0.0, 1.5, 11), CHI_LIMIT_RAD)    # the shipped table's top row too
 
 
 @pytest.fixture(scope="module")
@@ -169,3 +170,26 @@ def test_each_edgewise_row_is_the_least_squares_fit_of_that_row_on_the_axial_kno
         for got, rows in zip(fitted, (rows_t, rows_q, rows_h)):
             own = make_lsq_spline(psi, rows[j], knots, k=3)(psi)
             assert np.abs(got - own).max() <= 1e-12
+
+
+def test_a_lift_rotor_stopped_in_the_cruise_stream_lies_inside_the_table(coarse_maps):
+    """At the nominal plan's end the lift rotors are stopped in the 45 m/s stream with a little
+    axial flow (χ ≈ 1.53: Ω_a R ≈ V_e/25). The table reaches π/2 − 1e-3, so the point lies
+    inside it: the map has its χ-slope there (the Taylor data's ∂/∂χ is not the hold's 0), and
+    its thrust and H-force are the azimuthal BEM's within 2 % on this coarse table."""
+    ac, maps = coarse_maps
+    rotor = ac.lift_rotor
+    m = maps[rotor.radius_m]
+    omega, axial, edgewise, rho = 0.0, 1.3, 45.0, 1.2
+    psi = float(advance_angle_rad(omega, axial, rotor.radius_m))
+    chi = float(edgewise_angle_rad(omega, axial, edgewise, rotor.radius_m))
+    assert 1.5 < chi < m.chi_rad[-1] == CHI_LIMIT_RAD
+    c_t_slope = float(m.taylor_function()(psi, chi)[2])          # ∂c_T/∂χ
+    assert abs(c_t_slope) > 1e-4
+    loads = edgewise_rotor_loads(rotor, omega, axial, edgewise, rho)
+    assert loads.converged
+    s2 = edgewise_reference_speed_squared_m2_s2(omega, axial, edgewise, rotor.radius_m)
+    c_t, _, c_h = m.coefficients(psi, chi)
+    area = np.pi * rotor.radius_m**2
+    assert float(rho * s2 * area * c_t) == pytest.approx(float(loads.thrust_n), rel=0.02)
+    assert float(rho * s2 * area * c_h) == pytest.approx(float(loads.h_force_n), rel=0.02)

@@ -301,13 +301,14 @@ def _loads(v, u_theta, omega, vx, ve, rho, rotor, geom, psi, inflow, converged) 
 
 
 def edgewise_loads_march(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_columns_m_s, radius_m=None,
-                         substeps=2, iterations=12):
+                         substeps=2, iterations=12, progress=None):
     """Loads at ρ = 1 along a march in V_e: the points (Ω, V_x) (1-D arrays) at each edgewise
     speed of ``edgewise_columns_m_s`` (columns × points, the first column 0: the axial BEM),
     every column solved by Newton from the previous one's inflow through ``substeps`` equal
     steps, at most ``iterations`` each (the continuation of ``edgewise_rotor_loads`` shared
     by a whole table, rotor_map_2d.py). A point whose balances are not met in a column
-    restarts the next one from its last converged inflow. → EdgewiseLoads per column."""
+    restarts the next one from its last converged inflow. ``progress(done, columns)`` is
+    called after each column. → EdgewiseLoads per column."""
     omega = np.asarray(omega_rad_s, dtype=float)
     axial = np.asarray(axial_speed_m_s, dtype=float)
     columns = np.asarray(edgewise_columns_m_s, dtype=float)
@@ -332,4 +333,6 @@ def edgewise_loads_march(rotor: Rotor, omega_rad_s, axial_speed_m_s, edgewise_co
         v, u_theta = good_v.copy(), good_t.copy()
         out.append(_loads(v, u_theta, omega, vx, ve, 1.0, rotor, geom, psi, "drees", ok[..., 0]))
         previous = column
+        if progress is not None:
+            progress(len(out), len(columns))
     return out

@@ -29,6 +29,8 @@ small χ), the table is interpolated along χ between the converged points of it
 from __future__ import annotations
 
 import hashlib
+import sys
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,11 +42,15 @@ from .edgewise import AZIMUTH_POINTS, DREES_MU_MAX, edgewise_loads_march
 from .rotor_map import KNOT_STEP_RAD, PSI_LIMIT_RAD, RotorMap, _cache_key, cached_table, rotor_map
 
 PSI_STEP_RAD = 0.005          # table along ψ: two samples per knot interval of the axial map's
-CHI_LIMIT_RAD = 1.5           # |χ| ≤ 1.5: V_e ≤ 14 √(V_x² + (Ω_a R)²); held beyond
-CHI_STEP_RAD = 0.05           # table and interpolation along χ
+CHI_STEP_RAD = 0.05           # table and interpolation along χ, up to CHI_UNIFORM_RAD
+CHI_UNIFORM_RAD = 1.55        # V_e = 48 √(V_x² + (Ω_a R)²)
+# then one row at the limit, V_e = 1000 √(V_x² + (Ω_a R)²): a lift rotor stopped in the cruise
+# stream (χ 1.53 at the nominal plan's end) lies inside the table, and the hold beyond it (where
+# the map's χ-derivatives are 0: a kink) is the sliver Ω_a R < 1e-3 V_e at V_x = 0
+CHI_LIMIT_RAD = 0.5 * np.pi - 1e-3
 TABLE_SUBSTEPS = 2            # Newton continuations per χ step of the table
 TABLE_NEWTON_ITERATIONS = 12  # at most, per continuation
-MAP_2D_VERSION = 3            # part of the cache key: bump when the table's construction changes
+MAP_2D_VERSION = 4            # part of the cache key: bump when the table's construction changes
 TAYLOR_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))   # ∂ψ^a ∂χ^b of each coefficient
 COEFFICIENTS = ("c_thrust", "c_torque", "c_torque_upper", "c_h_force")
 INCREMENTS = ("c_thrust", "c_torque", "c_h_force")                  # Δ splines (c_Q⁺ shares c_Q's)
@@ -61,14 +67,21 @@ def edgewise_reference_speed_squared_m2_s2(omega_rad_s, axial_speed_m_s, edgewis
     return axial_speed_m_s**2 + edgewise_speed_m_s**2 + (aerodynamic_speed_rad_s(omega_rad_s, ops) * radius_m) ** 2
 
 
-def tabulate_edgewise_coefficients(rotor: Rotor, radius_m: float, psi_rad, chi_rad):
+def table_chi_rad() -> np.ndarray:
+    """The table's χ rows: every CHI_STEP_RAD from 0 to CHI_UNIFORM_RAD, then CHI_LIMIT_RAD."""
+    uniform = np.linspace(0.0, CHI_UNIFORM_RAD, int(round(CHI_UNIFORM_RAD / CHI_STEP_RAD)) + 1)
+    return np.append(uniform, CHI_LIMIT_RAD)
+
+
+def tabulate_edgewise_coefficients(rotor: Rotor, radius_m: float, psi_rad, chi_rad, progress=None):
     """(c_T, c_Q, c_H, converged), each (χ, ψ), from the edgewise BEM at ρ = 1, marched in χ
-    from the axial BEM (χ_0 = 0) at Ω ≥ 4 rad/s, where Ω_a = Ω and the scaling is exact."""
+    from the axial BEM (χ_0 = 0) at Ω ≥ 4 rad/s, where Ω_a = Ω and the scaling is exact.
+    ``progress(rows done, rows)`` after each χ row."""
     psi, chi = np.asarray(psi_rad, dtype=float), np.asarray(chi_rad, dtype=float)
     base = np.maximum(100.0, 4.0 * radius_m / np.cos(psi))        # √(V_x² + (ΩR)²)
     omega, axial = base * np.cos(psi) / radius_m, base * np.sin(psi)
     columns = edgewise_loads_march(rotor, omega, axial, base[None, :] * np.tan(chi)[:, None], radius_m=radius_m,
-                                   substeps=TABLE_SUBSTEPS, iterations=TABLE_NEWTON_ITERATIONS)
+                                   substeps=TABLE_SUBSTEPS, iterations=TABLE_NEWTON_ITERATIONS, progress=progress)
     area = np.pi * radius_m**2
     s2 = (base[None, :] / np.cos(chi)[:, None]) ** 2
     c_t = np.array([c.thrust_n for c in columns]) / (s2 * area)
@@ -211,7 +224,7 @@ class EdgewiseRotorMap:
 
 
 def _cache_key_2d(rotor: Rotor, radius_m: float) -> str:
-    parts = [_cache_key(rotor, radius_m), repr((PSI_STEP_RAD, CHI_LIMIT_RAD, CHI_STEP_RAD,
+    parts = [_cache_key(rotor, radius_m), repr((PSI_STEP_RAD, CHI_LIMIT_RAD, CHI_UNIFORM_RAD, CHI_STEP_RAD,
                                                 TABLE_SUBSTEPS, TABLE_NEWTON_ITERATIONS, AZIMUTH_POINTS,
                                                 DREES_MU_MAX, MAP_2D_VERSION))]
     return hashlib.sha256("".join(parts).encode()).hexdigest()[:20]
@@ -222,19 +235,31 @@ _MAPS: dict = {}
 
 def edgewise_rotor_map(rotor: Rotor, radius_m: float | None = None) -> EdgewiseRotorMap:
     """The edgewise map of ``rotor`` at tip radius ``radius_m`` (default its own): from
-    memory, else from the on-disk cache (``io.cache_dir``), else tabulated now (~9 min) and
-    cached (written atomically)."""
+    memory, else from the on-disk cache (``io.cache_dir``), else tabulated now (~10 min, its
+    progress on stderr) and cached (written atomically)."""
     radius = float(rotor.radius_m if radius_m is None else radius_m)
     key = _cache_key_2d(rotor, radius)
     if key in _MAPS:
         return _MAPS[key]
     names = ("psi", "chi", "c_thrust", "c_torque", "c_h_force", "converged")
 
+    path = cache_dir() / f"rotor_map_2d_{key}.npz"
+
     def build():
+        # the only slow first use on a machine: said on stderr, with its progress
         psi = np.linspace(-PSI_LIMIT_RAD, PSI_LIMIT_RAD, int(round(2 * PSI_LIMIT_RAD / PSI_STEP_RAD)) + 1)
-        chi = np.linspace(0.0, CHI_LIMIT_RAD, int(round(CHI_LIMIT_RAD / CHI_STEP_RAD)) + 1)
-        return (psi, chi, *tabulate_edgewise_coefficients(rotor, radius, psi, chi))
-    table = cached_table(cache_dir() / f"rotor_map_2d_{key}.npz", names, build)
+        chi = table_chi_rad()
+        start = time.monotonic()
+        print(f"evtol-transition: tabulating the edgewise rotor map of a {rotor.blades}-blade rotor of radius "
+              f"{radius:g} m ({len(psi)} x {len(chi)} points of the azimuthal BEM, ~10 min on one core); "
+              f"once per machine, cached in {path}", file=sys.stderr, flush=True)
+
+        def progress(done, rows):
+            if done % 8 == 0 or done == rows:
+                print(f"evtol-transition:   chi row {done}/{rows}, {time.monotonic() - start:.0f} s",
+                      file=sys.stderr, flush=True)
+        return (psi, chi, *tabulate_edgewise_coefficients(rotor, radius, psi, chi, progress))
+    table = cached_table(path, names, build)
     result = EdgewiseRotorMap(rotor_map(rotor, radius), *table)
     _MAPS[key] = result
     return result
