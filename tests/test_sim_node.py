@@ -309,3 +309,14 @@ def test_each_task_has_its_own_status_republished_every_second(peer):
         assert level(report["sim: timing"].level) == 0, [(v.key, v.value) for v in report["sim: timing"].values]
     times = [t for t, m in got["diag"] if t > stopped + 0.8 and len(m.status) > 1]
     assert all(0.8 < b - a < 1.2 for a, b in zip(times, times[1:]))
+
+
+def test_a_bad_edgewise_inflow_ends_the_start_naming_the_parameter_and_its_choices():
+    """``edgewise_inflow`` is read at start: a value other than dynamic or quasi_steady ends the
+    node with one line naming the parameter and the choices, no traceback."""
+    out = subprocess.run([str(BIN / "evtol-sim-node"), "--ros-args", "-p", "edgewise_inflow:=pitt"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode != 0
+    text = out.stdout + out.stderr
+    assert "'edgewise_inflow'" in text and "dynamic" in text and "quasi_steady" in text, text
+    assert "Traceback" not in text, text
