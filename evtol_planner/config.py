@@ -240,6 +240,40 @@ def aircraft_from_dict(data, where: str, base_dir: Path) -> Aircraft:
     )
 
 
+BASE_DEPTH_MAX = 4     # a config's ``base`` chain, at most
+
+
+def _absolute_paths(data, folder: Path):
+    """``data`` with every relative ``path`` string made absolute against ``folder`` (the file
+    that names it), so that a config's base keeps its own files."""
+    if isinstance(data, dict):
+        return {k: (str(folder / v) if k == "path" and isinstance(v, str) and not Path(v).is_absolute()
+                    else _absolute_paths(v, folder)) for k, v in data.items()}
+    if isinstance(data, list):
+        return [_absolute_paths(v, folder) for v in data]
+    return data
+
+
+def read_config(path: Path, depth: int = 0) -> dict:
+    """The YAML mapping at ``path``; with a top-level ``base`` (a config file, relative to this
+    one), the base's mapping with this file's top-level fields in place of its own (e.g. the
+    default aircraft with ``rotor_flow: edgewise``: lift_plus_cruise_edgewise.yaml)."""
+    data = _read_yaml(path)
+    if not isinstance(data, dict) or "base" not in data:
+        return data
+    base = data["base"]
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"{path}: field 'base' must be the path of a config file, got {base!r}")
+    if depth >= BASE_DEPTH_MAX:
+        raise ConfigError(f"{path}: field 'base' chains more than {BASE_DEPTH_MAX} files (a cycle?)")
+    base_path = (path.parent / base).resolve()
+    inherited = read_config(base_path, depth + 1)
+    if not isinstance(inherited, dict):
+        raise ConfigError(f"{path}: field 'base' = {base!r}: {base_path} is not a config mapping")
+    own = {k: v for k, v in data.items() if k != "base"}
+    return {**_absolute_paths(inherited, base_path.parent), **own}
+
+
 def load_aircraft(path=None) -> Aircraft:
     path = Path(path) if path else DEFAULT_CONFIG
-    return aircraft_from_dict(_read_yaml(path), str(path), path.parent)
+    return aircraft_from_dict(read_config(path), str(path), path.parent)

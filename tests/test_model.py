@@ -162,3 +162,31 @@ def test_broken_airfoil_table_is_rejected():
     data["lift_rotor"]["airfoil"] = {"type": "table", "alpha_deg": [0, 3, 5, 10], "cl": [0, float("nan"), 0.3, 1], "cd": [0.01] * 4}
     with pytest.raises(ConfigError, match="cl"):
         aircraft_from_dict(data, "test.yaml", CONFIG_DIR)
+
+
+def test_a_config_with_a_base_is_that_config_with_its_own_top_level_fields(tmp_path):
+    """The shipped lift_plus_cruise_edgewise.yaml is the default aircraft with rotor_flow:
+    edgewise and its own name, its airfoil files found beside the base; a chain of bases
+    resolves from anywhere, and a missing base, a base that is not a file name, or a cycle is
+    refused naming the field."""
+    from evtol_planner.config import DEFAULT_CONFIG, load_aircraft
+
+    default = load_aircraft()
+    edge = load_aircraft(CONFIG_DIR / "lift_plus_cruise_edgewise.yaml")
+    assert (edge.name, edge.rotor_flow, default.rotor_flow) == ("lift_plus_cruise_edgewise", "edgewise", "axial")
+    assert edge.wing == default.wing and edge.limits == default.limits
+    assert edge.mass_kg == default.mass_kg and np.array_equal(edge.lift_rotor.r_m, default.lift_rotor.r_m)
+    from evtol_planner.model.backend import NUMPY
+    alpha = np.linspace(-0.5, 0.5, 11)
+    assert np.array_equal(edge.cruise_rotor.airfoil.coefficients(alpha, NUMPY)[0],
+                          default.cruise_rotor.airfoil.coefficients(alpha, NUMPY)[0])
+    # a chain from another folder: this file's fields win, the base's relative airfoil paths hold
+    (tmp_path / "heavier.yaml").write_text(f"base: {CONFIG_DIR / 'lift_plus_cruise_edgewise.yaml'}\nmass_kg: 2000\n")
+    heavier = load_aircraft(tmp_path / "heavier.yaml")
+    assert (heavier.mass_kg, heavier.rotor_flow, heavier.name) == (2000, "edgewise", "lift_plus_cruise_edgewise")
+    for text, words in (("base: missing.yaml\n", "file not found"), ("base: 3\n", "field 'base'"),
+                        ("base: loop.yaml\n", "field 'base' chains more than")):
+        (tmp_path / "loop.yaml").write_text(text)
+        with pytest.raises(ConfigError, match=words):
+            load_aircraft(tmp_path / "loop.yaml")
+    assert DEFAULT_CONFIG.exists()
