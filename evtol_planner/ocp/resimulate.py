@@ -26,9 +26,10 @@ def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, r
                output_times=None, pitch_hold: PitchHold | None = None, reference=None):
     """Integrates [state, energy] under ``schedule(t)`` (and ``schedule.elevator_rad(t)``)
     → dict in the plan's schema; in edgewise flow it counts the model evaluations whose annulus
-    balances were not all met (``unconverged_evaluations``). With ``pitch_hold`` (an aircraft with a tail) the elevator
-    adds its feedback on the pitch errors against ``reference`` = (time_s, states (K × 6)) of
-    the plan, and the result reports the largest feedback (``pitch_hold``)."""
+    balances were not all met (``unconverged_evaluations``). With ``pitch_hold`` (an aircraft
+    with a tail) the elevator adds its feedback on the pitch errors against ``reference`` =
+    (time_s, states (K × 6)) of the plan, and the result reports the largest feedback
+    (``pitch_hold``)."""
     last_phi = [None]
     if pitch_hold is not None:
         ref_t, ref_x = np.asarray(reference[0], dtype=float), np.asarray(reference[1], dtype=float)
