@@ -165,7 +165,7 @@ def inflow_rates(f_thrust, f_torque, geom):
     (f = 0) is the quasi-steady solution, and near it both balances fall with their own unknown
     (more inflow, more momentum and less blade thrust), so the lag is stable. The momentum
     term alone gives the axial inflow the time constant (2/(3π)) R/(F v) in hover and
-    (8/(3π)) R/(F U) in fast flow (U ≫ v)."""
+    (4/(3π)) R/(F U) in fast flow (U ≫ v)."""
     mass = annulus_apparent_mass_m2(geom)
     return f_thrust / mass, f_torque / (mass * geom.r)
 
