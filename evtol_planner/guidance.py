@@ -29,8 +29,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .model.atmosphere import density_kg_m3
-from .model.dynamics import horizontal_speed_m_s, rotor_axial_speeds_m_s
+from .model.dynamics import horizontal_speed_m_s, rotor_axial_speeds_m_s, rotor_edgewise_speeds_m_s
 from .model.rotor_map import rotor_map
+from .model.rotor_map_2d import edgewise_rotor_map
 from .model.pitch import elevator_limit_rad, tail_of
 from .ocp.pitch_hold import PitchHold
 from .ocp.splines import ControlSchedule
@@ -143,18 +144,25 @@ class Tracker:
 
     def __init__(self, aircraft, gains: TrackingGains):
         self.aircraft, self.gains = aircraft, gains
-        self.maps = (rotor_map(aircraft.lift_rotor), rotor_map(aircraft.cruise_rotor))
+        # the planner's maps: axial, or over (ψ, χ) with the edgewise stream (rotor_map_2d.py)
+        self.edgewise = aircraft.rotor_flow == "edgewise"
+        make = edgewise_rotor_map if self.edgewise else rotor_map
+        self.maps = (make(aircraft.lift_rotor), make(aircraft.cruise_rotor))
 
-    def _thrust(self, group: int, omega, axial, rho):
-        return float(self.maps[0 if group < 2 else 1].loads(omega, axial, rho)[0])
+    def _thrust(self, group: int, omega, flow, rho):
+        """T of one rotor of ``group`` at Ω in ``flow`` = (axial, edgewise) speeds, from the maps."""
+        rotor_map_ = self.maps[0 if group < 2 else 1]
+        if self.edgewise:
+            return float(rotor_map_.loads(omega, flow[0], flow[1], rho)[0])
+        return float(rotor_map_.loads(omega, flow[0], rho)[0])
 
-    def _speed_for_thrust(self, group: int, thrust_n: float, omega0: float, axial: float, rho: float) -> float:
+    def _speed_for_thrust(self, group: int, thrust_n: float, omega0: float, flow, rho: float) -> float:
         """Ω with T(Ω) = thrust at this inflow, within MAX_CORRECTION_RAD_S of ``omega0``:
         bracketed (Illinois regula falsi), so a flat T(Ω) near Ω = 0 cannot send it off."""
         limit = self.aircraft.limits.rotor_speed_max_rad_s
         lo, hi = max(0.0, omega0 - MAX_CORRECTION_RAD_S), min(limit, omega0 + MAX_CORRECTION_RAD_S)
-        f_lo = self._thrust(group, lo, axial, rho) - thrust_n
-        f_hi = self._thrust(group, hi, axial, rho) - thrust_n
+        f_lo = self._thrust(group, lo, flow, rho) - thrust_n
+        f_hi = self._thrust(group, hi, flow, rho) - thrust_n
         if f_lo >= 0:
             return lo
         if f_hi <= 0:
@@ -162,7 +170,7 @@ class Tracker:
         side = 0
         for _ in range(30):
             mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-            f_mid = self._thrust(group, mid, axial, rho) - thrust_n
+            f_mid = self._thrust(group, mid, flow, rho) - thrust_n
             if abs(f_mid) < 1e-3 * max(abs(thrust_n), 10.0) or hi - lo < 1e-3:
                 return mid
             if f_mid < 0:
@@ -200,23 +208,23 @@ class Tracker:
         a = force_up / (2 * n)                                  # eqs 20–21 solved for ΔT₁ = a + b, ΔT₂ = a − b
         b = (moment / n - a * (l1 - l2)) / (l1 + l2)
         rho = float(density_kg_m3(x[5]))
-        axial = rotor_axial_speeds_m_s(x[0], x[1])
+        flows = list(zip(rotor_axial_speeds_m_s(x[0], x[1]), rotor_edgewise_speeds_m_s(x[0], x[1])))
         out = np.array(omega_ref, dtype=float)
-        thrust = [self._thrust(g, out[g], axial[g], rho) for g in range(3)]
+        thrust = [self._thrust(g, out[g], flows[g], rho) for g in range(3)]
         targets = [thrust[0] + a + b, thrust[1] + a - b, thrust[2] + force_x]
         # the moment first: where a lift rotor would leave its range (it cannot pull down, and
         # the correction is bounded), both give up vertical force equally and keep their
         # difference (in wing-borne flight pitch is what steers the altitude)
         limit = ac.limits.rotor_speed_max_rad_s
-        t_max = [self._thrust(g, min(limit, out[g] + MAX_CORRECTION_RAD_S), axial[g], rho) for g in (0, 1)]
-        t_min = [max(0.0, self._thrust(g, max(0.0, out[g] - MAX_CORRECTION_RAD_S), axial[g], rho)) for g in (0, 1)]
+        t_max = [self._thrust(g, min(limit, out[g] + MAX_CORRECTION_RAD_S), flows[g], rho) for g in (0, 1)]
+        t_min = [max(0.0, self._thrust(g, max(0.0, out[g] - MAX_CORRECTION_RAD_S), flows[g], rho)) for g in (0, 1)]
         down = min(0.0, t_max[0] - targets[0], t_max[1] - targets[1])     # ≤ 0: over the top
         up = max(0.0, t_min[0] - targets[0], t_min[1] - targets[1])       # ≥ 0: under the bottom
         shift = max(down if down < 0.0 else up, -min(targets[0], targets[1]))   # never below 0 N
         targets[0] += shift
         targets[1] += shift
         for g in range(3):
-            out[g] = self._speed_for_thrust(g, max(targets[g], 0.0), out[g], axial[g], rho)
+            out[g] = self._speed_for_thrust(g, max(targets[g], 0.0), out[g], flows[g], rho)
         return np.clip(out, 0.0, ac.limits.rotor_speed_max_rad_s)
 
 

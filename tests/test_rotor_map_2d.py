@@ -193,3 +193,31 @@ def test_a_lift_rotor_stopped_in_the_cruise_stream_lies_inside_the_table(coarse_
     area = np.pi * rotor.radius_m**2
     assert float(rho * s2 * area * c_t) == pytest.approx(float(loads.thrust_n), rel=0.02)
     assert float(rho * s2 * area * c_h) == pytest.approx(float(loads.h_force_n), rel=0.02)
+
+
+def test_the_maps_loads_and_the_tracking_law_inverting_them(coarse_maps, monkeypatch):
+    """``EdgewiseRotorMap.loads`` is the axial map's at V_e = 0 and ρ s_e² πR² (c_T, R c_Q,
+    R c_Q Ω, c_H) in the stream (to 1e-12); the tracking law of an edgewise
+    aircraft (guidance.Tracker) finds the Ω whose edgewise-map thrust is the one asked for,
+    which in a 20 m/s stream is a slower lift rotor than the axial map's (translational lift)."""
+    from evtol_planner import guidance
+
+    ac, maps = coarse_maps
+    lift = maps[ac.lift_rotor.radius_m]
+    t_e, q_e, p_e, h_e = lift.loads(np.array([90.0]), np.array([1.0]), np.array([0.0]), 1.1)
+    t_a, q_a, p_a = lift.axial.loads(np.array([90.0]), np.array([1.0]), 1.1)
+    assert np.allclose([t_e, q_e, p_e], [t_a, q_a, p_a], rtol=1e-12) and abs(float(h_e[0])) < 1e-9
+    t, q, p, h = lift.loads(90.0, 1.0, 20.0, 1.1)
+    r = lift.radius_m
+    force = 1.1 * np.pi * r**2 * edgewise_reference_speed_squared_m2_s2(90.0, 1.0, 20.0, r)
+    c_t, c_q, c_h = lift.coefficients(advance_angle_rad(90.0, 1.0, r), edgewise_angle_rad(90.0, 1.0, 20.0, r))
+    assert np.allclose([t, q, p, h], [force * c_t, force * r * c_q, force * r * c_q * 90.0, force * c_h], rtol=1e-12)
+    monkeypatch.setattr(guidance, "edgewise_rotor_map", lambda rotor: maps[rotor.radius_m])
+    gains = guidance.TrackingGains()
+    edge = guidance.Tracker(dataclasses.replace(ac, rotor_flow="edgewise"), gains)
+    axial = guidance.Tracker(ac, gains)
+    target = 2500.0
+    omega_e = edge._speed_for_thrust(0, target, 90.0, (1.0, 20.0), 1.1)
+    omega_a = axial._speed_for_thrust(0, target, 90.0, (1.0, 20.0), 1.1)
+    assert float(lift.loads(omega_e, 1.0, 20.0, 1.1)[0]) == pytest.approx(target, rel=2e-3)
+    assert omega_e < omega_a

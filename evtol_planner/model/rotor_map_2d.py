@@ -39,7 +39,8 @@ from ..io import cache_dir
 from .backend import NUMPY
 from .bem import Rotor, aerodynamic_speed_rad_s
 from .edgewise import AZIMUTH_POINTS, DREES_MU_MAX, edgewise_loads_march
-from .rotor_map import KNOT_STEP_RAD, PSI_LIMIT_RAD, RotorMap, _cache_key, cached_table, rotor_map
+from .rotor_map import (KNOT_STEP_RAD, PSI_LIMIT_RAD, RotorMap, _cache_key, advance_angle_rad, cached_table,
+                        rotor_map)
 
 PSI_STEP_RAD = 0.005          # table along ψ: two samples per knot interval of the axial map's
 CHI_STEP_RAD = 0.05           # table and interpolation along χ, up to CHI_UNIFORM_RAD
@@ -159,6 +160,17 @@ class EdgewiseRotorMap:
         return tuple(v.reshape(shape) for v in (c_t + self._increment("c_thrust", psi, chi),
                                                  c_q + self._increment("c_torque", psi, chi),
                                                  self._increment("c_h_force", psi, chi)))
+
+    def loads(self, omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, density_kg_m3):
+        """(T, Q, P, H) from the fit, numeric: T = ρ s_e² πR² c_T(ψ, χ) (module docstring)."""
+        radius = self.radius_m
+        psi = advance_angle_rad(omega_rad_s, axial_speed_m_s, radius)
+        chi = edgewise_angle_rad(omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, radius)
+        force = density_kg_m3 * np.pi * radius**2 * edgewise_reference_speed_squared_m2_s2(
+            omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, radius)
+        c_t, c_q, c_h = self.coefficients(psi, chi)
+        torque = force * radius * c_q
+        return force * c_t, torque, torque * np.asarray(omega_rad_s, dtype=float), force * c_h
 
     def _bspline(self, ca, x, a, b):
         """∂ψ^a ∂χ^b of (Δc_T, Δc_Q, Δc_H) at x = (ψ, χ) clamped: one casadi.bspline of the three
