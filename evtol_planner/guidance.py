@@ -30,8 +30,7 @@ import numpy as np
 
 from .model.atmosphere import density_kg_m3
 from .model.dynamics import horizontal_speed_m_s, rotor_axial_speeds_m_s, rotor_edgewise_speeds_m_s
-from .model.rotor_map import rotor_map
-from .model.rotor_map_2d import edgewise_rotor_map
+from .model.rotor_map_2d import planner_rotor_loads
 from .model.pitch import elevator_limit_rad, tail_of
 from .ocp.pitch_hold import PitchHold
 from .ocp.splines import ControlSchedule
@@ -145,16 +144,11 @@ class Tracker:
     def __init__(self, aircraft, gains: TrackingGains):
         self.aircraft, self.gains = aircraft, gains
         # the planner's maps: axial, or over (ψ, χ) with the edgewise stream (rotor_map_2d.py)
-        self.edgewise = aircraft.rotor_flow == "edgewise"
-        make = edgewise_rotor_map if self.edgewise else rotor_map
-        self.maps = (make(aircraft.lift_rotor), make(aircraft.cruise_rotor))
+        self.loads = planner_rotor_loads(aircraft)
 
     def _thrust(self, group: int, omega, flow, rho):
         """T of one rotor of ``group`` at Ω in ``flow`` = (axial, edgewise) speeds, from the maps."""
-        rotor_map_ = self.maps[0 if group < 2 else 1]
-        if self.edgewise:
-            return float(rotor_map_.loads(omega, flow[0], flow[1], rho)[0])
-        return float(rotor_map_.loads(omega, flow[0], rho)[0])
+        return float(self.loads(group, omega, flow[0], flow[1], rho)[0])
 
     def _speed_for_thrust(self, group: int, thrust_n: float, omega0: float, flow, rho: float) -> float:
         """Ω with T(Ω) = thrust at this inflow, within MAX_CORRECTION_RAD_S of ``omega0``:

@@ -18,21 +18,22 @@ from __future__ import annotations
 import numpy as np
 
 from .model.atmosphere import density_kg_m3
-from .model.dynamics import ROTOR_GROUPS, STATE_NAMES, RotorForces, rotor_axial_speeds_m_s, state_derivative
+from .model.dynamics import (ROTOR_GROUPS, STATE_NAMES, RotorForces, rotor_axial_speeds_m_s, rotor_edgewise_speeds_m_s,
+                             state_derivative)
 from .model.pitch import tail_of
-from .model.rotor_map import rotor_map
+from .model.rotor_map_2d import planner_rotor_loads
 
 BISECTION_STEPS = 50
 
 
-def _speed_at_power(rmap, power_w, axial, rho, omega_max):
-    """Ω ∈ [0, Ω_max] where the map's P(Ω) = power_w at this inflow (vectorized bisection;
-    Ω_max where the power stays below it)."""
-    lo, hi = np.zeros_like(axial), np.full_like(axial, omega_max)
-    below = rmap.loads(hi, axial, rho)[2] <= power_w
+def _speed_at_power(power_of, power_w, shape, omega_max):
+    """Ω ∈ [0, Ω_max] where the map's P(Ω) = ``power_of(Ω)`` reaches power_w at this inflow
+    (vectorized bisection; Ω_max where the power stays below it)."""
+    lo, hi = np.zeros(shape), np.full(shape, omega_max)
+    below = power_of(hi) <= power_w
     for _ in range(BISECTION_STEPS):
         mid = 0.5 * (lo + hi)
-        over = rmap.loads(mid, axial, rho)[2] > power_w
+        over = power_of(mid) > power_w
         hi, lo = np.where(over, mid, hi), np.where(over, lo, mid)
     return np.where(below, omega_max, lo)
 
@@ -49,13 +50,17 @@ def pitch_authority(aircraft, plan: dict, elevator_rad=None) -> dict:
     n, l1, l2 = aircraft.lift_rotors_per_group, aircraft.front_arm_m, aircraft.rear_arm_m
     rho = density_kg_m3(x[:, 5])
     axial = rotor_axial_speeds_m_s(x[:, 0], x[:, 1])
-    lift_map, cruise_map = rotor_map(aircraft.lift_rotor), rotor_map(aircraft.cruise_rotor)
-    t1, t2 = (lift_map.loads(omega[:, i], axial[i], rho)[0] for i in (0, 1))
-    tc = cruise_map.loads(omega[:, 2], axial[2], rho)[0]
+    edgewise = rotor_edgewise_speeds_m_s(x[:, 0], x[:, 1])
+    maps = planner_rotor_loads(aircraft)        # the optimizer's rotor model, axial or edgewise
+
+    def loads(group, om):
+        return maps(group, om, axial[group], edgewise[group], rho)
+    t1, t2 = (loads(i, omega[:, i])[0] for i in (0, 1))
+    tc = loads(2, omega[:, 2])[0]
     lim = aircraft.limits
-    t_min = [lift_map.loads(np.zeros_like(t), axial[i], rho)[0] for i in (0, 1)]
-    t_max = [lift_map.loads(_speed_at_power(lift_map, lim.lift_power_max_w, axial[i], rho, lim.rotor_speed_max_rad_s),
-                            axial[i], rho)[0] for i in (0, 1)]
+    t_min = [loads(i, np.zeros_like(t))[0] for i in (0, 1)]
+    t_max = [loads(i, _speed_at_power(lambda om, i=i: loads(i, om)[2], lim.lift_power_max_w, t.shape,
+                                      lim.rotor_speed_max_rad_s))[0] for i in (0, 1)]
     total = t1 + t2
     used = n * (t1 * l1 - t2 * l2)
     t2_lo = np.maximum(t_min[1], total - t_max[0])

@@ -199,7 +199,8 @@ def test_the_maps_loads_and_the_tracking_law_inverting_them(coarse_maps, monkeyp
     """``EdgewiseRotorMap.loads`` is the axial map's at V_e = 0 and ρ s_e² πR² (c_T, R c_Q,
     R c_Q Ω, c_H) in the stream (to 1e-12); the tracking law of an edgewise
     aircraft (guidance.Tracker) finds the Ω whose edgewise-map thrust is the one asked for,
-    which in a 20 m/s stream is a slower lift rotor than the axial map's (translational lift)."""
+    which in a 20 m/s stream is a slower lift rotor than the axial map's (translational lift);
+    the pitch authority bounds the lift rotors on the same maps."""
     from evtol_planner import guidance
 
     ac, maps = coarse_maps
@@ -212,7 +213,8 @@ def test_the_maps_loads_and_the_tracking_law_inverting_them(coarse_maps, monkeyp
     force = 1.1 * np.pi * r**2 * edgewise_reference_speed_squared_m2_s2(90.0, 1.0, 20.0, r)
     c_t, c_q, c_h = lift.coefficients(advance_angle_rad(90.0, 1.0, r), edgewise_angle_rad(90.0, 1.0, 20.0, r))
     assert np.allclose([t, q, p, h], [force * c_t, force * r * c_q, force * r * c_q * 90.0, force * c_h], rtol=1e-12)
-    monkeypatch.setattr(guidance, "edgewise_rotor_map", lambda rotor: maps[rotor.radius_m])
+    from evtol_planner.model import rotor_map_2d
+    monkeypatch.setattr(rotor_map_2d, "edgewise_rotor_map", lambda rotor: maps[rotor.radius_m])
     gains = guidance.TrackingGains()
     edge = guidance.Tracker(dataclasses.replace(ac, rotor_flow="edgewise"), gains)
     axial = guidance.Tracker(ac, gains)
@@ -221,3 +223,15 @@ def test_the_maps_loads_and_the_tracking_law_inverting_them(coarse_maps, monkeyp
     omega_a = axial._speed_for_thrust(0, target, 90.0, (1.0, 20.0), 1.1)
     assert float(lift.loads(omega_e, 1.0, 20.0, 1.1)[0]) == pytest.approx(target, rel=2e-3)
     assert omega_e < omega_a
+
+    # the pitch authority of an edgewise aircraft bounds the lift rotors' thrust on the same maps:
+    # at 20 m/s the rotor moment the pair could add is the edgewise maps' (more thrust at the
+    # power limit: translational lift), not the axial maps'
+    from evtol_planner.model.dynamics import ROTOR_GROUPS, STATE_NAMES
+    from evtol_planner.pitch_authority import pitch_authority
+    state, speeds = [20.0, 0.5, 0.03, 0.0, 0.0, 300.0], [80.0, 80.0, 100.0]
+    plan = {"time_s": [0.0, 1.0], "states": {n: [state[i]] * 2 for i, n in enumerate(STATE_NAMES)},
+            "rotor_speed_rad_s": {g: [speeds[i]] * 2 for i, g in enumerate(ROTOR_GROUPS)}}
+    on_edge = pitch_authority(dataclasses.replace(ac, rotor_flow="edgewise"), plan)
+    on_axial = pitch_authority(ac, plan)
+    assert on_edge["rotor_max_nm"][0] > on_axial["rotor_max_nm"][0]

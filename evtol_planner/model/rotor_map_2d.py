@@ -275,3 +275,20 @@ def edgewise_rotor_map(rotor: Rotor, radius_m: float | None = None) -> EdgewiseR
     result = EdgewiseRotorMap(rotor_map(rotor, radius), *table)
     _MAPS[key] = result
     return result
+
+
+def planner_rotor_loads(aircraft):
+    """f(group, Ω, V_x, V_e, ρ) → (T, Q, P) of one rotor of ``group`` (0, 1: the lift pair; 2:
+    the cruise rotor) from the planner's own maps: the axial ones (rotor_map.py, V_e unused) or,
+    with ``rotor_flow: edgewise``, these over (ψ, χ). For the laws that invert the planner's
+    rotor model (the tracking law, the pitch authority)."""
+    edgewise = aircraft.rotor_flow == "edgewise"
+    make = edgewise_rotor_map if edgewise else rotor_map
+    maps = (make(aircraft.lift_rotor), make(aircraft.cruise_rotor))
+
+    def loads(group, omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, density_kg_m3):
+        rotor_map_ = maps[0 if group < 2 else 1]
+        if edgewise:
+            return rotor_map_.loads(omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, density_kg_m3)[:3]
+        return rotor_map_.loads(omega_rad_s, axial_speed_m_s, density_kg_m3)
+    return loads
