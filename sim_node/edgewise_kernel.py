@@ -45,6 +45,23 @@ STEP_OUTPUTS = ("y_next", "inflow", "residual", "ydot", "power", "thrust", "torq
                 "inflow_rate")
 
 
+def _node_at_symbols(aircraft):
+    """The vectorized edgewise node (``symbolic.edgewise_node_function``) at fresh symbols:
+    (stations n, (x, Ω, z, solve mask, env, δ_e), its outputs by name)."""
+    node = edgewise_node_function(aircraft, environment=True, vectorized=True)
+    n = node.size1_in("inflow") // 2
+    p = ca.DM([aircraft.mass_kg, aircraft.lift_rotor.radius_m, aircraft.cruise_rotor.radius_m])
+    x, om, z = ca.MX.sym("x", 6), ca.MX.sym("om", 3), ca.MX.sym("z", 2 * n)
+    mask, env, de = ca.MX.sym("solve", n), ca.MX.sym("env", node.size1_in("env")), ca.MX.sym("elevator")
+    return n, (x, om, z, mask, env, de), node(state=x, omega=om, inflow=z, p=p, elevator=de, env=env)
+
+
+def _step_symbols(n, n_env):
+    """A step's inputs, STEP_INPUTS in order."""
+    return (ca.MX.sym("y", 7), ca.MX.sym("omega", 3), ca.MX.sym("inflow", 2 * n), ca.MX.sym("inflow_rate", 2 * n),
+            ca.MX.sym("solve", n), ca.MX.sym("h"), ca.MX.sym("env", n_env), ca.MX.sym("elevator"))
+
+
 def build_edgewise_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS, careful=False) -> ca.Function:
     """(y = [state (6), energy], Ω (3), z = (v; u_θ) warm start, dz/dt estimate, solve mask
     (one per station), h, env (environment.VECTOR_FIELDS), δ_e) → (y_next, z at the last
@@ -55,12 +72,7 @@ def build_edgewise_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS, 
     The Jacobian (two forward differences, each one model evaluation) is taken at every Newton
     step of the first stage and its last one kept for the later stages (the chord method: they
     lie within h of it); ``careful`` (the retry) takes it at every Newton step."""
-    node = edgewise_node_function(aircraft, environment=True, vectorized=True)
-    n = node.size1_in("inflow") // 2
-    p = ca.DM([aircraft.mass_kg, aircraft.lift_rotor.radius_m, aircraft.cruise_rotor.radius_m])
-    x, om, z = ca.MX.sym("x", 6), ca.MX.sym("om", 3), ca.MX.sym("z", 2 * n)
-    mask, env, de = ca.MX.sym("solve", n), ca.MX.sym("env", node.size1_in("env")), ca.MX.sym("elevator")
-    out = node(state=x, omega=om, inflow=z, p=p, elevator=de, env=env)
+    n, (x, om, z, mask, env, de), out = _node_at_symbols(aircraft)
     f = out["residual"]
     balances = ca.Function("ew_balances", [x, om, z, env, de], [f])
     # the annuli are independent: J is 2 × 2 per station, and two forward differences (every
@@ -88,9 +100,7 @@ def build_edgewise_step_function(aircraft, newton_iterations=NEWTON_ITERATIONS, 
     model = ca.Function("ew_model", [x, om, z, mask, env, de],
                         [ca.vertcat(out["xdot"], out["total_power"]), ca.mmax(solved * ca.fabs(f)), out["power"],
                          out["thrust"], out["torque"], out["h_force"], out["alpha"], out["lift"]])
-    y, omega, z0, h = ca.MX.sym("y", 7), ca.MX.sym("omega", 3), ca.MX.sym("inflow", 2 * n), ca.MX.sym("h")
-    rate, solve = ca.MX.sym("inflow_rate", 2 * n), ca.MX.sym("solve", n)
-    en, delta = ca.MX.sym("env", node.size1_in("env")), ca.MX.sym("elevator")
+    y, omega, z0, rate, solve, h, en, delta = _step_symbols(n, env.size1())
     iterations = (newton_iterations,) * 4 if isinstance(newton_iterations, int) else tuple(newton_iterations)
     jacobians = []
 
@@ -123,20 +133,13 @@ def build_dynamic_inflow_step_function(aircraft) -> ca.Function:
     stations: how far the inflow lags its quasi-steady solution. No Newton, so every step is
     four model evaluations and always taken; the lags' time constants along the nominal
     transition are 6–310 ms, against the 5 ms step (RK4 is stable to 2.78/|λ|)."""
-    node = edgewise_node_function(aircraft, environment=True, vectorized=True)
-    n = node.size1_in("inflow") // 2
-    p = ca.DM([aircraft.mass_kg, aircraft.lift_rotor.radius_m, aircraft.cruise_rotor.radius_m])
-    x, om, z = ca.MX.sym("x", 6), ca.MX.sym("om", 3), ca.MX.sym("z", 2 * n)
-    mask, env, de = ca.MX.sym("solve", n), ca.MX.sym("env", node.size1_in("env")), ca.MX.sym("elevator")
-    out = node(state=x, omega=om, inflow=z, p=p, elevator=de, env=env)
+    n, (x, om, z, mask, env, de), out = _node_at_symbols(aircraft)
     solved = ca.vertcat(mask, mask)
     model = ca.Function("ewd_model", [x, om, z, mask, env, de],
                         [ca.vertcat(out["xdot"], out["total_power"]), solved * out["inflow_rate"],
                          ca.mmax(solved * ca.fabs(out["residual"])), out["power"], out["thrust"], out["torque"],
                          out["h_force"], out["alpha"], out["lift"]])
-    y, omega, z0, h = ca.MX.sym("y", 7), ca.MX.sym("omega", 3), ca.MX.sym("inflow", 2 * n), ca.MX.sym("h")
-    rate, solve = ca.MX.sym("inflow_rate", 2 * n), ca.MX.sym("solve", n)
-    en, delta = ca.MX.sym("env", node.size1_in("env")), ca.MX.sym("elevator")
+    y, omega, z0, rate, solve, h, en, delta = _step_symbols(n, env.size1())
 
     def f(y_k, z_k):
         return model(y_k[:6], omega, z_k, solve, en, delta)
