@@ -177,9 +177,7 @@ class EdgewiseStepper:
     re-seeds from the numeric inflow, ``seed``)."""
 
     def __init__(self, aircraft, inflow="dynamic"):
-        if inflow not in EDGEWISE_INFLOWS:
-            raise ValueError(f"field 'edgewise_inflow' = {inflow!r} must be one of {list(EDGEWISE_INFLOWS)}")
-        self.dynamic = inflow == "dynamic"
+        self.dynamic = inflow == "dynamic"      # EDGEWISE_INFLOWS, checked by the Simulator
         if self.dynamic:
             self.fast = self.careful = EdgewiseStepKernel(aircraft, dynamic=True)
         else:

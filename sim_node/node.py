@@ -34,7 +34,6 @@ from evtol_msgs.srv import SetDisturbance
 from evtol_planner.config import load_aircraft
 from evtol_planner.model.wind import air_relative_velocity_m_s
 from sim_node.disturbances import Disturbance, DisturbanceError
-from sim_node.edgewise_kernel import EDGEWISE_INFLOWS
 from evtol_planner import names
 from evtol_planner.diagnostics import ERROR, OK, WARN, TaskDiagnostics
 from sim_node.simulator import SetpointError, SetpointSchedule, Simulator, validate_elevator, validate_setpoint
@@ -86,11 +85,11 @@ class SimNode(Node):
         self.rtf = float(gp("real_time_factor"))
         self.timeout_s = float(gp("setpoint_timeout_s"))
         self.buffer_s = float(gp("setpoint_buffer_s"))
-        if gp("edgewise_inflow") not in EDGEWISE_INFLOWS:
-            raise SystemExit(f"evtol-sim-node: error: parameter 'edgewise_inflow' = {gp('edgewise_inflow')!r} "
-                             f"must be one of {list(EDGEWISE_INFLOWS)}")
-        self.sim = Simulator(self.aircraft, 1.0 / self.rate_hz, gp("altitude_m") or None, disturbance=disturbance,
-                             edgewise_inflow=gp("edgewise_inflow"))
+        try:
+            self.sim = Simulator(self.aircraft, 1.0 / self.rate_hz, gp("altitude_m") or None, disturbance=disturbance,
+                                 edgewise_inflow=gp("edgewise_inflow"))
+        except ValueError as exc:        # a start-time parameter out of its range: one line, no traceback
+            raise SystemExit(f"evtol-sim-node: error: {exc}")
         publish_rate = min(float(gp("publish_rate_hz")) or self.rate_hz, TELEMETRY_WALL_MAX_HZ / self.rtf)
         self.publish_every = max(1, round(self.rate_hz / publish_rate))
         self.publish_period_s = self.publish_every / self.rate_hz
