@@ -115,13 +115,14 @@ class EdgewiseRotorMap:
     converged: np.ndarray
     psi_knot_step_rad: float = KNOT_STEP_RAD   # the axial map's (a coarser one for quick test tables)
     _increments: tuple = field(init=False, repr=False)   # (t_ψ, t_χ, {name: D (χ coef, ψ coef)})
+    _tensor: object = field(init=False, repr=False)      # the three Δ splines as one NdBSpline over (χ, ψ)
 
     @property
     def radius_m(self) -> float:
         return self.axial.radius_m
 
     def __post_init__(self):
-        from scipy.interpolate import make_interp_spline, make_lsq_spline
+        from scipy.interpolate import NdBSpline, make_interp_spline, make_lsq_spline
 
         psi, chi = self.psi_rad, self.chi_rad
         step = self.psi_knot_step_rad
@@ -140,14 +141,8 @@ class EdgewiseRotorMap:
             spline = make_interp_spline(mirrored, both.T, k=3)               # along χ
             increments[name] = spline.c
         object.__setattr__(self, "_increments", (t_psi, spline.t, increments))
-
-    def _increment(self, name, psi, chi):
-        from scipy.interpolate import BSpline
-
-        t_psi, t_chi, d = self._increments
-        along_psi = BSpline(t_chi, d[name], 3, extrapolate=False)(chi)        # (n, ψ coef)
-        basis = BSpline.design_matrix(psi, t_psi, 3).toarray()
-        return np.sum(basis * along_psi, axis=-1)
+        object.__setattr__(self, "_tensor", NdBSpline((spline.t, t_psi), np.stack([increments[n] for n in INCREMENTS], -1),
+                                                      3, extrapolate=False))
 
     def coefficients(self, psi_rad, chi_rad):
         """(c_T, c_Q, c_H) of the fit at (ψ, χ) (clamped to the table)."""
@@ -157,9 +152,8 @@ class EdgewiseRotorMap:
         shape = psi.shape
         psi, chi = psi.ravel(), chi.ravel()
         c_t, c_q = self.axial.coefficients(psi)
-        return tuple(v.reshape(shape) for v in (c_t + self._increment("c_thrust", psi, chi),
-                                                 c_q + self._increment("c_torque", psi, chi),
-                                                 self._increment("c_h_force", psi, chi)))
+        d_t, d_q, d_h = self._tensor(np.stack([chi, psi], axis=-1)).T     # the Δ splines, INCREMENTS order
+        return tuple(v.reshape(shape) for v in (c_t + d_t, c_q + d_q, d_h))
 
     def loads(self, omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, density_kg_m3):
         """(T, Q, P, H) from the fit, numeric: T = ρ s_e² πR² c_T(ψ, χ) (module docstring)."""
