@@ -197,7 +197,8 @@ def test_a_lift_rotor_stopped_in_the_cruise_stream_lies_inside_the_table(coarse_
 
 def test_the_maps_loads_and_the_tracking_law_inverting_them(coarse_maps, monkeypatch):
     """``EdgewiseRotorMap.loads`` is the axial map's at V_e = 0 and ρ s_e² πR² (c_T, R c_Q,
-    R c_Q Ω, c_H) in the stream (to 1e-12); the tracking law of an edgewise
+    R c_Q Ω, c_H) in the stream (to 1e-12), and so is its compiled form at one point; the
+    tracking law of an edgewise
     aircraft (guidance.Tracker) finds the Ω whose edgewise-map thrust is the one asked for,
     which in a 20 m/s stream is a slower lift rotor than the axial map's (translational lift);
     the pitch authority bounds the lift rotors on the same maps."""
@@ -213,6 +214,12 @@ def test_the_maps_loads_and_the_tracking_law_inverting_them(coarse_maps, monkeyp
     force = 1.1 * np.pi * r**2 * edgewise_reference_speed_squared_m2_s2(90.0, 1.0, 20.0, r)
     c_t, c_q, c_h = lift.coefficients(advance_angle_rad(90.0, 1.0, r), edgewise_angle_rad(90.0, 1.0, 20.0, r))
     assert np.allclose([t, q, p, h], [force * c_t, force * r * c_q, force * r * c_q * 90.0, force * c_h], rtol=1e-12)
+    # one point through the compiled form (the tracking law's path) is the numpy one
+    rng = np.random.default_rng(3)
+    for om, vx, ve, rho in zip(rng.uniform(0, 150, 20), rng.uniform(-5, 40, 20), rng.uniform(-50, 50, 20),
+                               rng.uniform(0.9, 1.3, 20)):
+        compiled = [float(v) for v in lift.loads_function()(om, vx, ve, rho)]
+        assert np.allclose(compiled, [float(v) for v in lift.loads(om, vx, ve, rho)], rtol=1e-12, atol=1e-9)
     from evtol_planner.model import rotor_map_2d
     monkeypatch.setattr(rotor_map_2d, "edgewise_rotor_map", lambda rotor: maps[rotor.radius_m])
     gains = guidance.TrackingGains()

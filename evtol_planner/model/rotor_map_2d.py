@@ -166,6 +166,28 @@ class EdgewiseRotorMap:
         torque = force * radius * c_q
         return force * c_t, torque, torque * np.asarray(omega_rad_s, dtype=float), force * c_h
 
+    def loads_function(self):
+        """(Ω, V_x, V_e, ρ) → (T, Q, P, H) as ``loads``, one CasADi function of the same
+        definitions (``casadi_function`` for the coefficients): ~60 µs a point from Python,
+        where ``loads`` pays numpy's overhead on scalars (the tracking law's use)."""
+        cached = getattr(self, "_loads_function", None)
+        if cached is None:
+            import casadi as ca
+
+            from .backend import CASADI
+
+            omega, axial, edgewise, rho = (ca.MX.sym(n) for n in ("omega", "axial", "edgewise", "rho"))
+            radius = self.radius_m
+            c_t, c_q, _, c_h = self.casadi_function()(advance_angle_rad(omega, axial, radius, CASADI),
+                                                      edgewise_angle_rad(omega, axial, edgewise, radius, CASADI))
+            force = rho * np.pi * radius**2 * edgewise_reference_speed_squared_m2_s2(omega, axial, edgewise, radius,
+                                                                                     CASADI)
+            torque = force * radius * c_q
+            cached = ca.Function("rotor_map_2d_loads", [omega, axial, edgewise, rho],
+                                 [force * c_t, torque, torque * omega, force * c_h])
+            object.__setattr__(self, "_loads_function", cached)
+        return cached
+
     def _bspline(self, ca, x, a, b):
         """∂ψ^a ∂χ^b of (Δc_T, Δc_Q, Δc_H) at x = (ψ, χ) clamped: one casadi.bspline of the three
         derivative splines, which share their knots and degrees."""
@@ -282,7 +304,10 @@ def planner_rotor_loads(aircraft):
 
     def loads(group, omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, density_kg_m3):
         rotor_map_ = maps[0 if group < 2 else 1]
-        if edgewise:
-            return rotor_map_.loads(omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, density_kg_m3)[:3]
-        return rotor_map_.loads(omega_rad_s, axial_speed_m_s, density_kg_m3)
+        if not edgewise:
+            return rotor_map_.loads(omega_rad_s, axial_speed_m_s, density_kg_m3)
+        point = (omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, density_kg_m3)
+        if all(np.ndim(v) == 0 for v in point):         # one point: the compiled form, 6x faster
+            return tuple(float(v) for v in rotor_map_.loads_function()(*point)[:3])
+        return rotor_map_.loads(*point)[:3]
     return loads
