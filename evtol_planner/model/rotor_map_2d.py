@@ -157,14 +157,8 @@ class EdgewiseRotorMap:
 
     def loads(self, omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, density_kg_m3):
         """(T, Q, P, H) from the fit, numeric: T = ρ s_e² πR² c_T(ψ, χ) (module docstring)."""
-        radius = self.radius_m
-        psi = advance_angle_rad(omega_rad_s, axial_speed_m_s, radius)
-        chi = edgewise_angle_rad(omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, radius)
-        force = density_kg_m3 * np.pi * radius**2 * edgewise_reference_speed_squared_m2_s2(
-            omega_rad_s, axial_speed_m_s, edgewise_speed_m_s, radius)
-        c_t, c_q, c_h = self.coefficients(psi, chi)
-        torque = force * radius * c_q
-        return force * c_t, torque, torque * np.asarray(omega_rad_s, dtype=float), force * c_h
+        return self._loads(self.coefficients, np.asarray(omega_rad_s, dtype=float), axial_speed_m_s,
+                           edgewise_speed_m_s, density_kg_m3, NUMPY)
 
     def loads_function(self):
         """(Ω, V_x, V_e, ρ) → (T, Q, P, H) as ``loads``, one CasADi function of the same
@@ -176,17 +170,24 @@ class EdgewiseRotorMap:
 
             from .backend import CASADI
 
-            omega, axial, edgewise, rho = (ca.MX.sym(n) for n in ("omega", "axial", "edgewise", "rho"))
-            radius = self.radius_m
-            c_t, c_q, _, c_h = self.casadi_function()(advance_angle_rad(omega, axial, radius, CASADI),
-                                                      edgewise_angle_rad(omega, axial, edgewise, radius, CASADI))
-            force = rho * np.pi * radius**2 * edgewise_reference_speed_squared_m2_s2(omega, axial, edgewise, radius,
-                                                                                     CASADI)
-            torque = force * radius * c_q
-            cached = ca.Function("rotor_map_2d_loads", [omega, axial, edgewise, rho],
-                                 [force * c_t, torque, torque * omega, force * c_h])
+            spline = self.casadi_function()
+
+            def coefficients(psi, chi):
+                c_t, c_q, _, c_h = spline(psi, chi)
+                return c_t, c_q, c_h
+            point = [ca.MX.sym(n) for n in ("omega", "axial", "edgewise", "rho")]
+            cached = ca.Function("rotor_map_2d_loads", point, list(self._loads(coefficients, *point, CASADI)))
             object.__setattr__(self, "_loads_function", cached)
         return cached
+
+    def _loads(self, coefficients, omega, axial, edgewise, rho, ops):
+        """``loads`` over the back end ``ops``, from ``coefficients(ψ, χ)`` → (c_T, c_Q, c_H)."""
+        radius = self.radius_m
+        c_t, c_q, c_h = coefficients(advance_angle_rad(omega, axial, radius, ops),
+                                     edgewise_angle_rad(omega, axial, edgewise, radius, ops))
+        force = rho * np.pi * radius**2 * edgewise_reference_speed_squared_m2_s2(omega, axial, edgewise, radius, ops)
+        torque = force * radius * c_q
+        return force * c_t, torque, torque * omega, force * c_h
 
     def _bspline(self, ca, x, a, b):
         """∂ψ^a ∂χ^b of (Δc_T, Δc_Q, Δc_H) at x = (ψ, χ) clamped: one casadi.bspline of the three
