@@ -3,12 +3,14 @@ model does to E, T, η and x_f.
 
     .venv/bin/python benchmarks/model_terms.py [--out benchmarks/results/model_terms_DATE.md]
 
-Rows 1–4 each add one term to the one above; row 5 is the shipped default config:
+Each row adds one term to the one above:
   1. uniform stations, trapezoid in r, C_Lα = 2π, shaft energy (the paper's terms);
   2. + cosine stations and the cosine rule (bem.py);
   3. + Helmbold's finite-wing lift slope (5.26 /rad at AR 11.2);
-  4. + the powertrain: the plan minimizes battery energy (powertrain.py);
-  5. the shipped config: rows 2 and 4's terms with C_Lα = 2π.
+  4. + the powertrain: the plan minimizes battery energy (powertrain.py): the shipped default
+     config, lift_plus_cruise.yaml;
+  5. + rotors in edgewise flow (rotor_map_2d.py): lift_plus_cruise_edgewise.yaml. Its maps
+     tabulate ~12 min per rotor on a machine's first use.
 Every row reports both energies: the battery's of rows 1–3 is their plan flown through the
 default powertrain (the plan's own shaft powers, trapezoid over its points).
 """
@@ -27,28 +29,24 @@ sys.path.insert(0, str(ROOT))
 
 
 def variants():
-    from evtol_planner.config import load_aircraft
+    from evtol_planner.config import CONFIG_DIR, load_aircraft
     from evtol_planner.model.bem import Rotor
 
     shipped = load_aircraft()
+    edgewise = load_aircraft(CONFIG_DIR / "lift_plus_cruise_edgewise.yaml")
 
     def uniform(rotor: Rotor) -> Rotor:
         return rotor.with_stations(np.linspace(rotor.hub_radius_m, rotor.radius_m, len(rotor.r_m)), "trapezoid")
 
-    a = shipped.wing.aspect_ratio
-    helmbold_wing = dataclasses.replace(shipped.wing, lift_slope_per_rad=2 * np.pi * a / (2 + np.sqrt(a * a + 4)))
-    quadrature = dataclasses.replace(shipped, powertrain=None,
-                                     wing=dataclasses.replace(shipped.wing, lift_slope_per_rad=2 * np.pi))
+    helmbold = dataclasses.replace(shipped, powertrain=None)
+    quadrature = dataclasses.replace(helmbold, wing=dataclasses.replace(shipped.wing, lift_slope_per_rad=2 * np.pi))
     paper_terms = dataclasses.replace(quadrature, lift_rotor=uniform(shipped.lift_rotor),
                                       cruise_rotor=uniform(shipped.cruise_rotor))
-    helmbold = dataclasses.replace(quadrature, wing=helmbold_wing)
-    helmbold_battery = dataclasses.replace(shipped, wing=helmbold_wing)
     return shipped, [("uniform stations, trapezoid in r, C_Lα 2π, shaft energy", paper_terms),
                      ("+ cosine stations and rule", quadrature),
-                     ("+ Helmbold C_Lα 5.26 /rad", helmbold),
-                     ("+ powertrain: battery energy minimized", helmbold_battery),
-                     (f"the default config (cosine stations, powertrain, C_Lα {shipped.wing.lift_slope_per_rad:.4f})",
-                      shipped)]
+                     (f"+ Helmbold C_Lα {shipped.wing.lift_slope_per_rad:.2f} /rad", helmbold),
+                     ("+ powertrain, battery energy minimized: the default config", shipped),
+                     ("+ rotors in edgewise flow: lift_plus_cruise_edgewise.yaml", edgewise)]
 
 
 def battery_energy_j(plan, powertrain_aircraft):
@@ -79,7 +77,7 @@ def main():
         battery = plan["electrical_energy_j"] or battery_energy_j(plan, shipped)
         x_f = plan["states"]["x_m"][-1]
         row = (plan["energy_j"], battery, plan["duration_s"], plan["efficiency"], x_f)
-        delta = "" if previous is None or name.startswith("the default") else (
+        delta = "" if previous is None else (
             f" (ΔE {100 * (row[0] / previous[0] - 1):+.2f} %, ΔE_batt {100 * (row[1] / previous[1] - 1):+.2f} %, "
             f"ΔT {row[2] - previous[2]:+.2f} s, Δη {100 * (row[3] - previous[3]):+.2f} pt, Δx_f {row[4] - previous[4]:+.0f} m)")
         print(f"{name}: {sol.status}, E {row[0] / 1e6:.3f} MJ, battery {row[1] / 1e6:.3f} MJ, T {row[2]:.2f} s, "

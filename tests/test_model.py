@@ -23,15 +23,17 @@ def test_isa_density_against_the_standard_table(altitude_m, density):
 
 def test_wing_lift_and_drag_by_hand(default_aircraft):
     """u = 40, w = 2 m/s at ρ = 1.225 (default wing: S 39 m², AR 11.2, e 0.8, C_D0 0.0151,
-    C_Lα 2π, i_w 0.1): α = atan(0.05) = 0.049958, C_L = 2π·0.149958 = 0.94222,
-    C_D = 0.0151 + 0.94222²/(π·11.2·0.8) = 0.046639, q = ½·1.225·1604 = 982.45 Pa,
-    L = q S C_L = 36101.5 N, D = q S C_D = 1787.0 N; body forces (eqs 12–13)
-    F_x = −D cos α + L sin α = 18.07 N, F_z = −D sin α − L cos α = −36145.7 N."""
+    i_w 0.1, and Helmbold's finite-wing slope C_Lα = 2πA/(2 + √(A² + 4)) = 70.372/13.3774 =
+    5.26058 /rad): α = atan(0.05) = 0.049958, C_L = 5.26058·0.149958 = 0.788868,
+    C_D = 0.0151 + 0.788868²/(π·11.2·0.8) = 0.037208, q = ½·1.225·1604 = 982.45 Pa,
+    L = q S C_L = 30225.9 N, D = q S C_D = 1425.65 N; body forces (eqs 12–13)
+    F_x = −D cos α + L sin α = 85.54 N, F_z = −D sin α − L cos α = −30259.4 N."""
     from evtol_planner.model.wing import wing_forces_body_n
+    assert default_aircraft.wing.lift_slope_per_rad == pytest.approx(5.26058, rel=1e-6)
     fx, fz, lift, drag, alpha = (float(v) for v in wing_forces_body_n(default_aircraft.wing, 40.0, 2.0, 1.225))
     assert alpha == pytest.approx(0.049958, abs=1e-6)
-    assert lift == pytest.approx(36101.5, rel=1e-5) and drag == pytest.approx(1787.0, rel=1e-4)
-    assert fx == pytest.approx(18.07, abs=0.01) and fz == pytest.approx(-36145.7, rel=1e-5)
+    assert lift == pytest.approx(30225.9, rel=1e-5) and drag == pytest.approx(1425.65, rel=1e-5)
+    assert fx == pytest.approx(85.54, abs=0.01) and fz == pytest.approx(-30259.4, rel=1e-5)
 
 
 def test_gliding_derivative_by_hand(paper_aircraft):

@@ -136,8 +136,8 @@ def test_paper_march_with_the_map_is_one_problem_per_diameter_and_reports_its_er
 
 # The shipped nominal plans, pinned (benchmarks/reproduction.py, docs/reproduction.md): a 1 %
 # change of any model term moves E by more than these tolerances (tests/mutants.py shows it)
-NOMINAL = {"default": (14.3534e6, 19.23, 55), "paper_code": (17.2270e6, 20.27, 42)}
-NOMINAL_BATTERY_ENERGY_J = {"default": 16.7958e6, "paper_code": None}   # the objective with a powertrain
+NOMINAL = {"default": (14.6314e6, 17.26, 41), "paper_code": (17.2270e6, 20.27, 42)}
+NOMINAL_BATTERY_ENERGY_J = {"default": 17.3307e6, "paper_code": None}   # the objective with a powertrain
 
 
 @pytest.mark.parametrize("config", ["default", "paper_code"])
@@ -145,7 +145,7 @@ def test_nominal_plans_are_pinned_and_the_default_one_flies_as_planned(config, d
     """The 60-interval plans users get: E (and the default's battery energy) within 2e-4, T
     within 0.02 s, IPOPT iterations within ±3 of the pinned values; the default plan
     re-simulates through the full BEM within 0.05 % in shaft and battery energy and final
-    speed and 0.05 m in final altitude (measured −0.0007 % in shaft energy, +0.013 %, −0.03 m)."""
+    speed and 0.05 m in final altitude (measured +0.0007 % in shaft energy, −0.004 %, +0.008 m)."""
     ac = default_aircraft if config == "default" else paper_aircraft
     energy, duration, iterations = NOMINAL[config]
     sol = ProblemCache(ac).solve(PlanRequest())

@@ -117,7 +117,7 @@ def test_compiled_steps_through_bem_folds(default_aircraft):
 
 
 def test_a_root_that_vanishes_within_a_step_is_followed_by_the_kernel(default_aircraft):
-    """Lift rotors at 101 rad/s, cruise rotor at 50: at step 456 (u 1.43 m/s) the cruise
+    """Lift rotors at 101 rad/s, cruise rotor at 50: at step 457 (u 1.43 m/s) the cruise
     rotor's station at 0.26 R has its root at φ 0.443 at the step's start, and none near it
     after the step's first stage (the root pair vanishes; the next root is at 0.680). Newton
     from the start's root, or from the root's cell at the start, cannot converge; the re-seed
@@ -127,7 +127,7 @@ def test_a_root_that_vanishes_within_a_step_is_followed_by_the_kernel(default_ai
     compiled, numeric = Simulator(ac), Simulator(ac)
     speeds = [101.0, 101.0, 50.0]
     n_lift = ac.lift_rotor.num_evaluated
-    for k in range(455):
+    for k in range(456):
         compiled.set_rotor_speeds(speeds)
         compiled.step()
     numeric.sim, numeric.speeds = compiled.sim, np.array(speeds)

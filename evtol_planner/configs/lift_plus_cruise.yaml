@@ -11,13 +11,14 @@ wing:
   aspect_ratio: 11.2             # Table 1
   oswald_efficiency: 0.8         # Table 1
   zero_lift_drag_coefficient: 0.0151   # Table 1
-  lift_slope_per_rad: 6.283185307179586  # Table 1, 2π. Helmbold's finite-wing 5.2606 /rad at A = 11.2
-                                 # is measured in benchmarks/model_terms.py; with it the closed loop
-                                 # over ROS overshoots the final speed (docs/status.md, Open)
+  lift_slope_per_rad: 5.260580137288861  # Helmbold's finite wing 2πA/(2 + √(A² + 4)) at A = 11.2
+                                 # (Helmbold 1942, the low-aspect-ratio lifting line; Anderson,
+                                 # Fundamentals of Aerodynamics, §5.3);
+                                 # Table 1's 2π is the section's slope (the paper-code config keeps it)
   incidence_rad: 0.1             # code (aefs)
-rotor_flow: axial                # "edgewise": in-plane flow and H-forces in the numeric model (model/edgewise.py)
-                                 # and the planner's 2-D maps (model/rotor_map_2d.py); the simulator's compiled
-                                 # kernel is axial, so it then steps slower than real time (docs/model.md)
+rotor_flow: axial                # "edgewise": in-plane flow and H-forces in the numeric model (model/edgewise.py),
+                                 # the planner's 2-D maps (model/rotor_map_2d.py) and the simulator's azimuthal
+                                 # step (sim_node/edgewise_kernel.py): lift_plus_cruise_edgewise.yaml (docs/model.md)
 lift_rotors_per_group: 4         # eqs 20-21
 front_arm_m: 1.0                 # code placeholder (NDARC: ~2.1-2.3 m)
 rear_arm_m: 1.0
