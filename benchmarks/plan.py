@@ -1,6 +1,6 @@
 """Optimizer wall time: NLP build and solve in fresh processes, solve alone, warm re-solve.
 
-    .venv/bin/python benchmarks/plan.py [--runs 5] [--config default|paper_code|both]
+    .venv/bin/python benchmarks/plan.py [--runs 5] [--config default|paper_code|edgewise|both]
         [--transcription collocation|trapezoidal|paper|both]
 
 Targets (issue 3, this 2-core machine): default collocation plan, build + solve in a fresh
@@ -26,10 +26,10 @@ sys.path.insert(0, str(ROOT))
 FRESH = r"""
 import json, time, sys
 t0 = time.perf_counter()
-from evtol_planner.config import load_aircraft, {cfg}
+from evtol_planner.config import CONFIG_DIR, load_aircraft
 from evtol_planner.ocp.problem import TransitionProblem
 from evtol_planner.request import PlanRequest, resolve_request
-ac = load_aircraft({cfg})
+ac = load_aircraft(CONFIG_DIR / "{cfg}")
 t_import = time.perf_counter() - t0
 req = resolve_request(PlanRequest(transcription="{tr}"), ac)
 t1 = time.perf_counter()
@@ -42,7 +42,10 @@ print(json.dumps({{"import_s": t_import, "build_s": t2 - t1, "solve_s": t3 - t2,
                   "iterations": sol.iterations, "energy_j": sol.energy_j}}))
 """
 
-CONFIGS = {"default": "DEFAULT_CONFIG", "paper_code": "PAPER_CODE_CONFIG"}
+# the shipped configs by the names --config takes (edgewise: the default aircraft in edgewise flow,
+# its 2-D maps tabulated on a machine's first use, ~12 min per rotor)
+CONFIGS = {"default": "lift_plus_cruise.yaml", "paper_code": "lift_plus_cruise_paper_code.yaml",
+           "edgewise": "lift_plus_cruise_edgewise.yaml"}
 
 
 def fresh_process(cfg, transcription, weight):
@@ -56,7 +59,7 @@ def spread(values):
 
 
 def bench(cfg, transcription, runs, weight):
-    from evtol_planner.config import DEFAULT_CONFIG, PAPER_CODE_CONFIG, load_aircraft
+    from evtol_planner.config import CONFIG_DIR, load_aircraft
     from evtol_planner.ocp.problem import TransitionProblem
     from evtol_planner.request import PlanRequest, resolve_request
 
@@ -71,7 +74,7 @@ def bench(cfg, transcription, runs, weight):
     print(f"  imports (not counted)   : {spread([r['import_s'] for r in fresh])}")
     print(f"  IPOPT iterations        : {sorted({r['iterations'] for r in fresh})}, "
           f"E = {fresh[0]['energy_j'] / 1e6:.4f} MJ, {fresh[0]['status']}")
-    ac = load_aircraft(DEFAULT_CONFIG if cfg == "default" else PAPER_CODE_CONFIG)
+    ac = load_aircraft(CONFIG_DIR / CONFIGS[cfg])
     req = resolve_request(PlanRequest(transcription=transcription), ac)
     from evtol_planner.ocp.regularization import Regularization
     prob = TransitionProblem(ac, req.num_control_points, req.transcription, req.intervals,
@@ -98,12 +101,16 @@ def bench(cfg, transcription, runs, weight):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--config", default="both", choices=["default", "paper_code", "both"])
+    ap.add_argument("--config", default="both", help="default, paper_code, edgewise, a comma list of them "
+                    "(the first is the baseline of the ratios), or both (default,paper_code)")
     ap.add_argument("--transcription", default="both", choices=["collocation", "trapezoidal", "paper", "both"])
 
     ap.add_argument("--json")
     args = ap.parse_args()
-    configs = ["default", "paper_code"] if args.config == "both" else [args.config]
+    unknown = set(args.config.split(",")) - set(CONFIGS) - {"both"}
+    if unknown:
+        ap.error(f"--config: {', '.join(sorted(unknown))} is not one of {', '.join(CONFIGS)} or both")
+    configs = ["default", "paper_code"] if args.config == "both" else args.config.split(",")
     trs = ["collocation", "paper"] if args.transcription == "both" else [args.transcription]
     from evtol_planner.ocp.regularization import DEFAULT_REGULARIZATION as R
     weights = [(R.curvature_weight_j_per_rad2_s2, R.duration_weight_j_per_s2), (0.0, 0.0)]
@@ -120,6 +127,10 @@ def main():
             print(f"unregularized over regularized (same process): " + ", ".join(
                 f"{k.replace('_s', '')} {statistics.median(other[k]) / med[k]:.2f}×" for k in med)
                   + f"; E {base['energy_j'] / other['energy_j'] - 1:+.2e} relative")
+        elif other["transcription"] == base["transcription"] and other["weight"] == base["weight"]:
+            print(f"{other['config']} over {base['config']} (same process): " + ", ".join(
+                f"{k.replace('_s', '')} {statistics.median(other[k]) / med[k]:.2f}×" for k in med)
+                  + f"; its solve {statistics.median(other['solve_s']):.2f} s / 1 s")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
 
