@@ -1,6 +1,6 @@
 """Optimizer wall time: NLP build and solve in fresh processes, solve alone, warm re-solve.
 
-    .venv/bin/python benchmarks/plan.py [--runs 5] [--config default|paper_code|edgewise|both]
+    .venv/bin/python benchmarks/plan.py [--runs 5] [--config default|paper_code|edgewise|both, or a comma list]
         [--transcription collocation|trapezoidal|paper|both]
 
 Targets (issue 3, this 2-core machine): default collocation plan, build + solve in a fresh
@@ -107,10 +107,10 @@ def main():
 
     ap.add_argument("--json")
     args = ap.parse_args()
-    unknown = set(args.config.split(",")) - set(CONFIGS) - {"both"}
+    configs = [c for part in args.config.split(",") for c in (("default", "paper_code") if part == "both" else (part,))]
+    unknown = sorted(set(configs) - set(CONFIGS))
     if unknown:
-        ap.error(f"--config: {', '.join(sorted(unknown))} is not one of {', '.join(CONFIGS)} or both")
-    configs = ["default", "paper_code"] if args.config == "both" else args.config.split(",")
+        ap.error(f"--config: {', '.join(unknown)} is not one of {', '.join(CONFIGS)} or both")
     trs = ["collocation", "paper"] if args.transcription == "both" else [args.transcription]
     from evtol_planner.ocp.regularization import DEFAULT_REGULARIZATION as R
     weights = [(R.curvature_weight_j_per_rad2_s2, R.duration_weight_j_per_s2), (0.0, 0.0)]
