@@ -10,7 +10,7 @@ Each row adds one term to the one above:
   4. + the powertrain: the plan minimizes battery energy (powertrain.py): the shipped default
      config, lift_plus_cruise.yaml;
   5. + rotors in edgewise flow (rotor_map_2d.py): lift_plus_cruise_edgewise.yaml. Its maps
-     tabulate ~12 min per rotor on a machine's first use.
+     tabulate ~5 min per rotor on two cores on a machine's first use.
 Every row reports both energies: the battery's of rows 1–3 is their plan flown through the
 default powertrain (the plan's own shaft powers, trapezoid over its points).
 """

@@ -43,7 +43,7 @@ print(json.dumps({{"import_s": t_import, "build_s": t2 - t1, "solve_s": t3 - t2,
 """
 
 # the shipped configs by the names --config takes (edgewise: the default aircraft in edgewise flow,
-# its 2-D maps tabulated on a machine's first use, ~12 min per rotor)
+# its 2-D maps tabulated on a machine's first use, ~5 min per rotor on two cores)
 CONFIGS = {"default": "lift_plus_cruise.yaml", "paper_code": "lift_plus_cruise_paper_code.yaml",
            "edgewise": "lift_plus_cruise_edgewise.yaml"}
 

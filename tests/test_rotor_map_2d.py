@@ -242,3 +242,25 @@ def test_the_maps_loads_and_the_tracking_law_inverting_them(coarse_maps, monkeyp
     on_edge = pitch_authority(dataclasses.replace(ac, rotor_flow="edgewise"), plan)
     on_axial = pitch_authority(ac, plan)
     assert on_edge["rotor_max_nm"][0] > on_axial["rotor_max_nm"][0]
+
+
+@pytest.mark.parametrize("executable", ["python", "/bin/false"])
+def test_a_table_split_over_processes_is_the_table_of_one(default_aircraft, monkeypatch, executable):
+    """The ψ columns march on their own, so a table tabulated in two processes (the first
+    use on a machine with two cores) equals the table of one, bit for bit, and reports every
+    χ row. Where the parts' processes fail (/bin/false), each part is marched in the caller
+    with the same result."""
+    import sys
+
+    if executable != "python":
+        monkeypatch.setattr(sys, "executable", executable)
+    rotor = default_aircraft.lift_rotor
+    psi, chi = np.linspace(-1.55, 1.55, 21), np.append(np.linspace(0.0, 1.5, 4), CHI_LIMIT_RAD)
+    one = tabulate_edgewise_coefficients(rotor, rotor.radius_m, psi, chi)
+    rows = []
+    two = tabulate_edgewise_coefficients(rotor, rotor.radius_m, psi, chi, lambda done, total: rows.append((done, total)),
+                                         workers=2)
+    for a, b in zip(one, two):
+        assert a.shape == (len(chi), len(psi)) and np.array_equal(a, b)
+    if executable == "python":
+        assert rows == [(k, len(chi)) for k in range(1, len(chi) + 1)]

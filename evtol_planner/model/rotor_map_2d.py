@@ -29,9 +29,13 @@ small χ), the table is interpolated along χ between the converged points of it
 from __future__ import annotations
 
 import hashlib
+import pickle
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -74,21 +78,80 @@ def table_chi_rad() -> np.ndarray:
     return np.append(uniform, CHI_LIMIT_RAD)
 
 
-def tabulate_edgewise_coefficients(rotor: Rotor, radius_m: float, psi_rad, chi_rad, progress=None):
+def tabulate_edgewise_coefficients(rotor: Rotor, radius_m: float, psi_rad, chi_rad, progress=None, workers=1):
     """(c_T, c_Q, c_H, converged), each (χ, ψ), from the edgewise BEM at ρ = 1, marched in χ
     from the axial BEM (χ_0 = 0) at Ω ≥ 4 rad/s, where Ω_a = Ω and the scaling is exact.
-    ``progress(rows done, rows)`` after each χ row."""
+    Each ψ column marches on its own, so with ``workers`` > 1 the columns are split into that
+    many contiguous parts, each marched in a process of its own (the same values: the Newton
+    steps are elementwise). ``progress(rows done, rows)`` after each χ row (of the first part)."""
     psi, chi = np.asarray(psi_rad, dtype=float), np.asarray(chi_rad, dtype=float)
     base = np.maximum(100.0, 4.0 * radius_m / np.cos(psi))        # √(V_x² + (ΩR)²)
     omega, axial = base * np.cos(psi) / radius_m, base * np.sin(psi)
-    columns = edgewise_loads_march(rotor, omega, axial, base[None, :] * np.tan(chi)[:, None], radius_m=radius_m,
-                                   substeps=TABLE_SUBSTEPS, iterations=TABLE_NEWTON_ITERATIONS, progress=progress)
+    edgewise = base[None, :] * np.tan(chi)[:, None]
+    parts = np.array_split(np.arange(len(psi)), max(1, min(int(workers), len(psi))))
+    loads = None
+    if len(parts) > 1:
+        try:
+            loads = _march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress)
+        except OSError:                    # no process could be started: march here
+            loads = None
+    if loads is None:
+        loads = _march_part(rotor, radius_m, omega, axial, edgewise, progress)
     area = np.pi * radius_m**2
     s2 = (base[None, :] / np.cos(chi)[:, None]) ** 2
-    c_t = np.array([c.thrust_n for c in columns]) / (s2 * area)
-    c_q = np.array([c.torque_nm for c in columns]) / (s2 * area * radius_m)
-    c_h = np.array([c.h_force_n for c in columns]) / (s2 * area)
-    return c_t, c_q, c_h, np.array([c.converged for c in columns])
+    thrust, torque, h_force, converged = loads
+    return thrust / (s2 * area), torque / (s2 * area * radius_m), h_force / (s2 * area), converged
+
+
+def _march_part(rotor, radius_m, omega, axial, edgewise, progress=None):
+    """(T, Q, H, converged), each (χ, points), of ``edgewise_loads_march`` over these points."""
+    columns = edgewise_loads_march(rotor, omega, axial, edgewise, radius_m=radius_m, substeps=TABLE_SUBSTEPS,
+                                   iterations=TABLE_NEWTON_ITERATIONS, progress=progress)
+    return tuple(np.array([getattr(c, name) for c in columns])
+                 for name in ("thrust_n", "torque_nm", "h_force_n", "converged"))
+
+
+def _march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress):
+    """``_march_part`` of each part of the points in a Python process of its own (this module
+    run as a script: nothing of the caller's main module is imported again, and a caller with
+    threads, as a ROS node, is not forked), the first part's rows reported through
+    ``progress`` as they finish; the parts joined along the points. A part that fails is
+    marched here instead, with the same result."""
+    rows = edgewise.shape[0]
+    with tempfile.TemporaryDirectory(prefix="evtol-table-") as tmp:
+        procs, outs = [], []
+        try:
+            for k, i in enumerate(parts):
+                job, out = Path(tmp) / f"part{k}.pickle", Path(tmp) / f"part{k}.npz"
+                job.write_bytes(pickle.dumps((rotor, radius_m, omega[i], axial[i], edgewise[:, i])))
+                procs.append(subprocess.Popen([sys.executable, "-m", __name__, str(job), str(out)], text=True,
+                                              stdout=subprocess.PIPE if k == 0 else subprocess.DEVNULL))
+                outs.append(out)
+            for line in procs[0].stdout:       # the first part's rows, as it finishes them
+                if progress is not None and line.strip().isdigit():
+                    progress(int(line), rows)
+            codes = [proc.wait() for proc in procs]
+        finally:
+            for proc in procs:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
+        results = []
+        for code, out, i in zip(codes, outs, parts):
+            if code == 0 and out.exists():
+                with np.load(out) as data:
+                    results.append(tuple(data[n] for n in ("thrust", "torque", "h_force", "converged")))
+            else:
+                results.append(_march_part(rotor, radius_m, omega[i], axial[i], edgewise[:, i]))
+    return tuple(np.concatenate([r[n] for r in results], axis=1) for n in range(4))
+
+
+def _march_job(job: str, out: str) -> None:
+    """One part of a table (``_march_in_processes``): the inputs pickled at ``job``, the loads
+    written to ``out`` (.npz), each finished row's count on stdout."""
+    rotor, radius_m, omega, axial, edgewise = pickle.loads(Path(job).read_bytes())
+    loads = _march_part(rotor, radius_m, omega, axial, edgewise, lambda done, rows: print(done, flush=True))
+    np.savez(out, **dict(zip(("thrust", "torque", "h_force", "converged"), loads)))
 
 
 def _filled(values, converged, chi):
@@ -252,6 +315,17 @@ class EdgewiseRotorMap:
         return cached
 
 
+def table_workers() -> int:
+    """Processes for a first tabulation: the cores this process may use (1 inside a daemonic
+    worker, which may not start processes of its own)."""
+    import multiprocessing
+    import os
+
+    if multiprocessing.current_process().daemon:
+        return 1
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
 def _cache_key_2d(rotor: Rotor, radius_m: float) -> str:
     parts = [_cache_key(rotor, radius_m), repr((PSI_STEP_RAD, CHI_LIMIT_RAD, CHI_UNIFORM_RAD, CHI_STEP_RAD,
                                                 TABLE_SUBSTEPS, TABLE_NEWTON_ITERATIONS, AZIMUTH_POINTS,
@@ -264,8 +338,9 @@ _MAPS: dict = {}
 
 def edgewise_rotor_map(rotor: Rotor, radius_m: float | None = None) -> EdgewiseRotorMap:
     """The edgewise map of ``rotor`` at tip radius ``radius_m`` (default its own): from
-    memory, else from the on-disk cache (``io.cache_dir``), else tabulated now (~10 min, its
-    progress on stderr) and cached (written atomically)."""
+    memory, else from the on-disk cache (``io.cache_dir``), else tabulated now (~9 min of one
+    core, spread over ``table_workers()`` processes; its progress on stderr) and cached
+    (written atomically)."""
     radius = float(rotor.radius_m if radius_m is None else radius_m)
     key = _cache_key_2d(rotor, radius)
     if key in _MAPS:
@@ -278,16 +353,17 @@ def edgewise_rotor_map(rotor: Rotor, radius_m: float | None = None) -> EdgewiseR
         # the only slow first use on a machine: said on stderr, with its progress
         psi = np.linspace(-PSI_LIMIT_RAD, PSI_LIMIT_RAD, int(round(2 * PSI_LIMIT_RAD / PSI_STEP_RAD)) + 1)
         chi = table_chi_rad()
-        start = time.monotonic()
+        start, workers = time.monotonic(), table_workers()
         print(f"evtol-transition: tabulating the edgewise rotor map of a {rotor.blades}-blade rotor of radius "
-              f"{radius:g} m ({len(psi)} x {len(chi)} points of the azimuthal BEM, ~10 min on one core); "
-              f"once per machine, cached in {path}", file=sys.stderr, flush=True)
+              f"{radius:g} m ({len(psi)} x {len(chi)} points of the azimuthal BEM, ~9 min of one core, on "
+              f"{workers} process{'es' if workers > 1 else ''}); once per machine, cached in {path}",
+              file=sys.stderr, flush=True)
 
         def progress(done, rows):
             if done % 8 == 0 or done == rows:
                 print(f"evtol-transition:   chi row {done}/{rows}, {time.monotonic() - start:.0f} s",
                       file=sys.stderr, flush=True)
-        return (psi, chi, *tabulate_edgewise_coefficients(rotor, radius, psi, chi, progress))
+        return (psi, chi, *tabulate_edgewise_coefficients(rotor, radius, psi, chi, progress, workers))
     table = cached_table(path, names, build)
     result = EdgewiseRotorMap(rotor_map(rotor, radius), *table)
     _MAPS[key] = result
@@ -312,3 +388,7 @@ def planner_rotor_loads(aircraft):
             return tuple(float(v) for v in rotor_map_.loads_function()(*point)[:3])
         return rotor_map_.loads(*point)[:3]
     return loads
+
+
+if __name__ == "__main__":          # one part of a table, run by _march_in_processes
+    _march_job(*sys.argv[1:3])
