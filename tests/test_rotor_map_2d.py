@@ -245,11 +245,11 @@ def test_the_maps_loads_and_the_tracking_law_inverting_them(coarse_maps, monkeyp
 
 
 @pytest.mark.parametrize("executable", ["python", "/bin/false"])
-def test_a_table_split_over_processes_is_the_table_of_one(default_aircraft, monkeypatch, executable):
+def test_a_table_split_over_processes_is_the_table_of_one(default_aircraft, monkeypatch, capsys, executable):
     """The ψ columns march on their own, so a table tabulated in two processes (the first
     use on a machine with two cores) equals the table of one, bit for bit, and reports every
     χ row. Where the parts' processes fail (/bin/false), each part is marched in the caller
-    with the same result."""
+    with the same result, said in one line per part and no traceback."""
     import sys
 
     if executable != "python":
@@ -262,5 +262,10 @@ def test_a_table_split_over_processes_is_the_table_of_one(default_aircraft, monk
                                          workers=2)
     for a, b in zip(one, two):
         assert a.shape == (len(chi), len(psi)) and np.array_equal(a, b)
+    err = capsys.readouterr().err
     if executable == "python":
-        assert rows == [(k, len(chi)) for k in range(1, len(chi) + 1)]
+        assert rows == [(k, len(chi)) for k in range(1, len(chi) + 1)] and err == ""
+    else:
+        lines = err.strip().splitlines()
+        assert len(lines) == 2 and all("ended with exit code 1" in line for line in lines), err
+        assert "Traceback" not in err

@@ -58,6 +58,7 @@ TABLE_NEWTON_ITERATIONS = 12  # at most, per continuation
 MAP_2D_VERSION = 4            # part of the cache key: bump when the table's construction changes
 TAYLOR_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))   # ∂ψ^a ∂χ^b of each coefficient
 COEFFICIENTS = ("c_thrust", "c_torque", "c_torque_upper", "c_h_force")
+PART_LOADS = ("thrust_n", "torque_nm", "h_force_n", "converged")     # a table part's arrays (EdgewiseLoads names)
 INCREMENTS = ("c_thrust", "c_torque", "c_h_force")                  # Δ splines (c_Q⁺ shares c_Q's)
 
 
@@ -89,13 +90,10 @@ def tabulate_edgewise_coefficients(rotor: Rotor, radius_m: float, psi_rad, chi_r
     omega, axial = base * np.cos(psi) / radius_m, base * np.sin(psi)
     edgewise = base[None, :] * np.tan(chi)[:, None]
     parts = np.array_split(np.arange(len(psi)), max(1, min(int(workers), len(psi))))
-    loads = None
-    if len(parts) > 1:
-        try:
-            loads = _march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress)
-        except OSError:                    # no process could be started: march here
-            loads = None
-    if loads is None:
+    try:
+        loads = (_march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress) if len(parts) > 1
+                 else _march_part(rotor, radius_m, omega, axial, edgewise, progress))
+    except OSError:                        # no process could be started: march here
         loads = _march_part(rotor, radius_m, omega, axial, edgewise, progress)
     area = np.pi * radius_m**2
     s2 = (base[None, :] / np.cos(chi)[:, None]) ** 2
@@ -107,16 +105,16 @@ def _march_part(rotor, radius_m, omega, axial, edgewise, progress=None):
     """(T, Q, H, converged), each (χ, points), of ``edgewise_loads_march`` over these points."""
     columns = edgewise_loads_march(rotor, omega, axial, edgewise, radius_m=radius_m, substeps=TABLE_SUBSTEPS,
                                    iterations=TABLE_NEWTON_ITERATIONS, progress=progress)
-    return tuple(np.array([getattr(c, name) for c in columns])
-                 for name in ("thrust_n", "torque_nm", "h_force_n", "converged"))
+    return tuple(np.array([getattr(c, name) for c in columns]) for name in PART_LOADS)
 
 
 def _march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress):
     """``_march_part`` of each part of the points in a Python process of its own (this module
     run as a script: nothing of the caller's main module is imported again, and a caller with
     threads, as a ROS node, is not forked), the first part's rows reported through
-    ``progress`` as they finish; the parts joined along the points. A part that fails is
-    marched here instead, with the same result."""
+    ``progress`` as they finish; the parts joined along the points. A part whose process
+    fails is marched here instead, with the same result, and said in one line on stderr (the
+    process's own output is discarded: no traceback reaches the user)."""
     rows = edgewise.shape[0]
     with tempfile.TemporaryDirectory(prefix="evtol-table-") as tmp:
         procs, outs = [], []
@@ -125,7 +123,8 @@ def _march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress
                 job, out = Path(tmp) / f"part{k}.pickle", Path(tmp) / f"part{k}.npz"
                 job.write_bytes(pickle.dumps((rotor, radius_m, omega[i], axial[i], edgewise[:, i])))
                 procs.append(subprocess.Popen([sys.executable, "-m", __name__, str(job), str(out)], text=True,
-                                              stdout=subprocess.PIPE if k == 0 else subprocess.DEVNULL))
+                                              stdout=subprocess.PIPE if k == 0 else subprocess.DEVNULL,
+                                              stderr=subprocess.DEVNULL))
                 outs.append(out)
             for line in procs[0].stdout:       # the first part's rows, as it finishes them
                 if progress is not None and line.strip().isdigit():
@@ -137,11 +136,13 @@ def _march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress
                     proc.kill()
                     proc.wait()
         results = []
-        for code, out, i in zip(codes, outs, parts):
+        for k, (code, out, i) in enumerate(zip(codes, outs, parts)):
             if code == 0 and out.exists():
                 with np.load(out) as data:
-                    results.append(tuple(data[n] for n in ("thrust", "torque", "h_force", "converged")))
+                    results.append(tuple(data[n] for n in PART_LOADS))
             else:
+                print(f"evtol-transition: tabulation part {k + 1}/{len(parts)} ended with exit code {code}; "
+                      f"marching its {len(i)} columns here", file=sys.stderr, flush=True)
                 results.append(_march_part(rotor, radius_m, omega[i], axial[i], edgewise[:, i]))
     return tuple(np.concatenate([r[n] for r in results], axis=1) for n in range(4))
 
@@ -151,7 +152,7 @@ def _march_job(job: str, out: str) -> None:
     written to ``out`` (.npz), each finished row's count on stdout."""
     rotor, radius_m, omega, axial, edgewise = pickle.loads(Path(job).read_bytes())
     loads = _march_part(rotor, radius_m, omega, axial, edgewise, lambda done, rows: print(done, flush=True))
-    np.savez(out, **dict(zip(("thrust", "torque", "h_force", "converged"), loads)))
+    np.savez(out, **dict(zip(PART_LOADS, loads)))
 
 
 def _filled(values, converged, chi):
