@@ -244,12 +244,13 @@ def test_the_maps_loads_and_the_tracking_law_inverting_them(coarse_maps, monkeyp
     assert on_edge["rotor_max_nm"][0] > on_axial["rotor_max_nm"][0]
 
 
-@pytest.mark.parametrize("executable", ["python", "/bin/false"])
-def test_a_table_split_over_processes_is_the_table_of_one(default_aircraft, monkeypatch, capsys, executable):
+@pytest.mark.parametrize("executable, failure", [("python", None), ("/bin/false", "ended with exit code 1"),
+                                                 ("/nonexistent/python", "could not start")])
+def test_a_table_split_over_processes_is_the_table_of_one(default_aircraft, monkeypatch, capsys, executable, failure):
     """The ψ columns march on their own, so a table tabulated in two processes (the first
     use on a machine with two cores) equals the table of one, bit for bit, and reports every
-    χ row. Where the parts' processes fail (/bin/false), each part is marched in the caller
-    with the same result, said in one line per part and no traceback."""
+    χ row. Where the parts' processes fail (/bin/false) or cannot start, each part is marched
+    in the caller with the same result, said in one line per part and no traceback."""
     import sys
 
     if executable != "python":
@@ -263,9 +264,9 @@ def test_a_table_split_over_processes_is_the_table_of_one(default_aircraft, monk
     for a, b in zip(one, two):
         assert a.shape == (len(chi), len(psi)) and np.array_equal(a, b)
     err = capsys.readouterr().err
-    if executable == "python":
+    if failure is None:
         assert rows == [(k, len(chi)) for k in range(1, len(chi) + 1)] and err == ""
     else:
         lines = err.strip().splitlines()
-        assert len(lines) == 2 and all("ended with exit code 1" in line for line in lines), err
+        assert len(lines) == 2 and all(failure in line for line in lines), err
         assert "Traceback" not in err

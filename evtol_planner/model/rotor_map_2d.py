@@ -90,11 +90,8 @@ def tabulate_edgewise_coefficients(rotor: Rotor, radius_m: float, psi_rad, chi_r
     omega, axial = base * np.cos(psi) / radius_m, base * np.sin(psi)
     edgewise = base[None, :] * np.tan(chi)[:, None]
     parts = np.array_split(np.arange(len(psi)), max(1, min(int(workers), len(psi))))
-    try:
-        loads = (_march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress) if len(parts) > 1
-                 else _march_part(rotor, radius_m, omega, axial, edgewise, progress))
-    except OSError:                        # no process could be started: march here
-        loads = _march_part(rotor, radius_m, omega, axial, edgewise, progress)
+    loads = (_march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress) if len(parts) > 1
+             else _march_part(rotor, radius_m, omega, axial, edgewise, progress))
     area = np.pi * radius_m**2
     s2 = (base[None, :] / np.cos(chi)[:, None]) ** 2
     thrust, torque, h_force, converged = loads
@@ -113,7 +110,7 @@ def _march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress
     run as a script: nothing of the caller's main module is imported again, and a caller with
     threads, as a ROS node, is not forked), the first part's rows reported through
     ``progress`` as they finish; the parts joined along the points. A part whose process
-    fails is marched here instead, with the same result, and said in one line on stderr (the
+    cannot start or fails is marched here instead, with the same result, and said in one line on stderr (the
     process's own output is discarded: no traceback reaches the user)."""
     rows = edgewise.shape[0]
     with tempfile.TemporaryDirectory(prefix="evtol-table-") as tmp:
@@ -122,17 +119,20 @@ def _march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress
             for k, i in enumerate(parts):
                 job, out = Path(tmp) / f"part{k}.pickle", Path(tmp) / f"part{k}.npz"
                 job.write_bytes(pickle.dumps((rotor, radius_m, omega[i], axial[i], edgewise[:, i])))
-                procs.append(subprocess.Popen([sys.executable, "-m", __name__, str(job), str(out)], text=True,
-                                              stdout=subprocess.PIPE if k == 0 else subprocess.DEVNULL,
-                                              stderr=subprocess.DEVNULL))
+                try:
+                    procs.append(subprocess.Popen([sys.executable, "-m", __name__, str(job), str(out)], text=True,
+                                                  stdout=subprocess.PIPE if k == 0 else subprocess.DEVNULL,
+                                                  stderr=subprocess.DEVNULL))
+                except OSError:            # no process: the part is marched here below
+                    procs.append(None)
                 outs.append(out)
-            for line in procs[0].stdout:       # the first part's rows, as it finishes them
+            for line in procs[0].stdout if procs[0] is not None else ():   # the first part's rows, as they finish
                 if progress is not None and line.strip().isdigit():
                     progress(int(line), rows)
-            codes = [proc.wait() for proc in procs]
+            codes = [None if proc is None else proc.wait() for proc in procs]
         finally:
             for proc in procs:
-                if proc.poll() is None:
+                if proc is not None and proc.poll() is None:
                     proc.kill()
                     proc.wait()
         results = []
@@ -141,8 +141,9 @@ def _march_in_processes(rotor, radius_m, omega, axial, edgewise, parts, progress
                 with np.load(out) as data:
                     results.append(tuple(data[n] for n in PART_LOADS))
             else:
-                print(f"evtol-transition: tabulation part {k + 1}/{len(parts)} ended with exit code {code}; "
-                      f"marching its {len(i)} columns here", file=sys.stderr, flush=True)
+                how = "could not start" if code is None else f"ended with exit code {code}"
+                print(f"evtol-transition: tabulation part {k + 1}/{len(parts)} {how}; marching its {len(i)} "
+                      f"columns here", file=sys.stderr, flush=True)
                 results.append(_march_part(rotor, radius_m, omega[i], axial[i], edgewise[:, i]))
     return tuple(np.concatenate([r[n] for r in results], axis=1) for n in range(4))
 
