@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import deque
 import traceback
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -31,6 +30,7 @@ from evtol_msgs.srv import PlanTransition as PlanTransitionSrv
 
 from . import names
 from .diagnostics import OK, WARN, TaskDiagnostics
+from .clock_rate import ClockRate
 from .config import load_aircraft
 from .ocp.cache import ProblemCache
 from .request import PlanRequest, RequestError, resolve_request
@@ -43,7 +43,7 @@ from .ros_convert import plan_to_msg, request_from_msg, state_vector
 STREAM_LEAD_S = 0.07       # the stream's lead on the sim, in wall seconds (its 50 ms jitter buffer + margin)
 OPEN_LOOP_LEAD_S = 2.0    # the same, for a stream of the plan's setpoints alone
 STREAM_BURST_MAX = 200     # setpoints per stream tick at most (a fast sim's clock: several per tick)
-CLOCK_RATE_WINDOW_S = 0.5  # the sim's clock rate is measured over this much wall time
+CLOCK_RATE_WINDOW_S = 0.5  # the sim's clock rate is measured over at least this much wall time
 CLOCK_WAIT_S = 5.0         # with use_sim_time, how long a plan waits for the first /clock before it is stamped
 LATE_ANCHOR_S = 0.25       # plan time a sim may miss of a stream's start before the stream starts again
 
@@ -92,8 +92,7 @@ class PlannerNode(Node):
         self._waiting_for_sim = False  # a plan to stream, and no sim matched to the stream yet
         self._check_anchor = False     # the next state of the stream is checked for a missed start
         self.latest_state, self.latest_state_wall = None, 0.0     # the latest sim/state and when it arrived
-        self.clock_samples = deque()   # (wall, sim clock) of sim/state stamps, the last CLOCK_RATE_WINDOW_S
-        self._sim_rate = None
+        self.clock_rate = ClockRate(CLOCK_RATE_WINDOW_S)    # of sim/state stamps against their arrival
         self.create_subscription(AircraftState, names.SIM_STATE, self.on_state, 10, callback_group=self.group)
         self._action = ActionServer(self, PlanTransitionAction, names.PLAN_ACTION, execute_callback=self.on_execute,
                                     goal_callback=self.on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
@@ -142,9 +141,7 @@ class PlannerNode(Node):
         also give the clock and its rate, held hover or flight."""
         now = time.monotonic()
         self.latest_state, self.latest_state_wall = msg, now
-        self.clock_samples.append((now, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec))
-        while self.clock_samples and self.clock_samples[0][0] < now - CLOCK_RATE_WINDOW_S:
-            self.clock_samples.popleft()
+        self.clock_rate.add(now, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
         if self._check_anchor and self._last_sent_s is not None and msg.plan_time_s >= 0:
             self._check_anchor = False
             missed = missed_start_s(msg.plan_time_s, msg.time_s)
@@ -152,16 +149,11 @@ class PlannerNode(Node):
                 self._restart_stream(missed)
 
     def sim_rate(self):
-        """Sim seconds per wall second: the rate of the sim's clock over the last
-        CLOCK_RATE_WINDOW_S of states (the last one measured while none arrive), else (no
-        state seen yet) the ``real_time_factor`` parameter."""
-        samples = self.clock_samples
-        if len(samples) >= 3:
-            (w0, c0), (w1, c1) = samples[0], samples[-1]
-            if w1 - w0 > 0.1 and c1 >= c0:
-                self._sim_rate = (c1 - c0) / (w1 - w0)
-        if self._sim_rate is not None:
-            return self._sim_rate
+        """Sim seconds per wall second: the rate of the sim's clock over at least the last
+        CLOCK_RATE_WINDOW_S of states (clock_rate.py; the last one measured while none
+        arrive), else (none measured yet) the ``real_time_factor`` parameter."""
+        if self.clock_rate.rate is not None:
+            return self.clock_rate.rate
         return float(self.get_parameter("real_time_factor").value)
 
     def _request(self, goal):

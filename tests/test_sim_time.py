@@ -249,3 +249,55 @@ def test_a_sim_that_missed_a_streams_start_is_told_from_its_first_state():
     assert missed_start_s(1.37, 0.02) > LATE_ANCHOR_S        # anchored on plan time 1.35 (a late match)
     assert missed_start_s(0.10, 0.02) < LATE_ANCHOR_S        # a few setpoints lost: flown on
     assert missed_start_s(0.02, 15.3) == 0.0                 # re-anchored: a stream after another
+
+
+def test_the_sims_clock_rate_survives_a_burst_of_queued_states():
+    """The planner's estimate of the sim's clock rate (clock_rate.ClockRate, window 0.5 s):
+    states of a sim at 0.25× every 0.08 s of wall time; the planner stalls 4.5 s in a solve and
+    then takes the last 10 queued states (its subscription's depth) at once, and states arrive
+    on time again. The estimate never exceeds 0.25 by 2 % (an estimate too high leads the stream
+    on the sim by the lead's factor: a window that drops every sample older than 0.5 s measures
+    (10 × 0.02 + 0.02) / 0.1 s = 2.2 after the burst). Within the burst it is low by at most
+    the oldest queued state's age over the stall's (0.72 / 4.5), and from its last state on it is
+    within 2 %."""
+    from evtol_planner.clock_rate import ClockRate
+    from evtol_planner.node import CLOCK_RATE_WINDOW_S
+    rate = ClockRate(CLOCK_RATE_WINDOW_S)
+    period, rtf = 0.08, 0.25
+    measured = []
+    for k in range(30):                                          # on time
+        rate.add(k * period, k * period * rtf)
+        measured.append(rate.rate)
+    stall_end = 29 * period + 4.5
+    queued = [stall_end - (9 - i) * period for i in range(10)]   # stamped when sent, arriving at once
+    in_burst = []
+    for i, sent in enumerate(queued):
+        rate.add(stall_end + 1e-5 * i, sent * rtf)
+        in_burst.append(rate.rate)
+    measured.append(in_burst[-1])
+    for k in range(1, 20):                                       # on time again
+        rate.add(stall_end + k * period, (stall_end + k * period) * rtf)
+        measured.append(rate.rate)
+    measured = [m for m in measured if m is not None]
+    assert len(measured) >= 40
+    assert all(m == pytest.approx(rtf, rel=0.02) for m in measured), (min(measured), max(measured))
+    assert all(rtf * (1 - 0.72 / 4.5) - 1e-9 <= m <= 1.02 * rtf for m in in_burst), in_burst
+
+
+def test_the_sims_clock_rate_follows_a_sim_that_falls_behind():
+    """A sim at 1× that falls to 0.5× (an overloaded machine): the estimate is 1 before and
+    0.5 (within 1 %) once a window has passed; no rate before a span of 0.1 s."""
+    from evtol_planner.clock_rate import ClockRate
+    rate = ClockRate(0.5)
+    rate.add(0.0, 0.0)
+    rate.add(0.05, 0.05)
+    assert rate.rate is None
+    t = c = 0.05
+    for _ in range(20):
+        t, c = t + 0.05, c + 0.05
+        rate.add(t, c)
+    assert rate.rate == pytest.approx(1.0)
+    for _ in range(11):
+        t, c = t + 0.05, c + 0.025
+        rate.add(t, c)
+    assert rate.rate == pytest.approx(0.5, rel=0.01)
