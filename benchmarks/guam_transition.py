@@ -5,7 +5,7 @@ GUAM plan through the full model.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/guam_transition.py [--out benchmarks/results/guam_transition_DATE]
 
-Checks of the GUAM plan (an aircraft unstable in pitch, ocp/pitch_hold.py):
+Checks of the GUAM plan (an aircraft unstable in pitch, model/pitch_hold.py):
   - re-simulation with DOP853 (rtol 1e-8) through the numeric BEM, with the pitch hold;
   - the simulator (compiled RK4, 200 Hz) flying the plan with the pitch hold (flight.fly);
   - the same simulator flying the plan's elevator alone (no pitch hold): when the pitch error
@@ -31,7 +31,7 @@ from evtol_planner.flight import fly  # noqa: E402
 from evtol_planner.guidance import GuidanceConfig  # noqa: E402
 from evtol_planner.io import atomic_write_text, write_json  # noqa: E402
 from evtol_planner.ocp.cache import ProblemCache  # noqa: E402
-from evtol_planner.ocp.pitch_hold import PitchHold  # noqa: E402
+from evtol_planner.model.pitch_hold import PitchHold  # noqa: E402
 from evtol_planner.ocp.resimulate import compare, resimulate, schedule_from_plan  # noqa: E402
 from evtol_planner.pitch_authority import pitch_authority  # noqa: E402
 from evtol_planner.plan import plan_from_solution  # noqa: E402
@@ -148,7 +148,7 @@ def main(argv=None):
     cmp = compare(plan, resim, ac)
     theta_err = np.abs(np.array(resim["states"]["theta_rad"]) - sol.states[:, 2]).max()
     results["guam_resimulation"] = {
-        "method": "DOP853 rtol 1e-8 through the numeric BEM, with ocp/pitch_hold.PitchHold",
+        "method": "DOP853 rtol 1e-8 through the numeric BEM, with model/pitch_hold.PitchHold",
         "energy_rel_diff": cmp["energy_rel_diff"], "final_speed_rel_diff": cmp["final_speed_rel_diff"],
         "final_altitude_diff_m": cmp["final_altitude_diff_m"], "max_theta_error_rad": float(theta_err),
         "pitch_hold": resim["pitch_hold"], "violations": cmp["violations"],

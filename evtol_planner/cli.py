@@ -75,7 +75,7 @@ def cmd_simulate(args):
     from .config import load_aircraft
     from .model.dynamics import STATE_NAMES
     from .model.pitch import tail_of
-    from .ocp.pitch_hold import PitchHold
+    from .model.pitch_hold import PitchHold
     from .ocp.resimulate import compare, resimulate, schedule_from_plan
     from .ocp.splines import TabulatedSchedule
     from .io import write_json
@@ -111,7 +111,7 @@ def cmd_simulate(args):
               f"(t {first:.3f}-{last:.3f} s) left an annulus of the edgewise BEM unsolved: their loads are the "
               f"Newton iterate's")
     if hold:
-        print(f"with the pitch hold on the elevator (ocp/pitch_hold.py): largest feedback "
+        print(f"with the pitch hold on the elevator (model/pitch_hold.py): largest feedback "
               f"{math.degrees(resim['pitch_hold']['max_feedback_elevator_rad']):.2f} deg (--no-pitch-hold: without)")
     if plan is not None:
         cmp = compare(plan, resim, aircraft)

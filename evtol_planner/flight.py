@@ -7,6 +7,8 @@ The ROS run differs in timing only:
   held over each setpoint period. The ROS sim interpolates between setpoints behind its
   50 ms jitter buffer.
 - The tracking law sees the state ``tracking_delay_s`` late (0.06 s, as over ROS).
+- Alike in both: an aircraft with a tail holds the plan's pitch with its pitch augmentation
+  at every physics step of the simulator (model/pitch_hold.py).
 - A re-plan takes effect ``replan_latency_s`` after the state it planned from. In the ROS run
   that is the moment it arrives. Here it is a fixed figure (default 0.1 s, about the measured
   median), so the same seed gives the same flight on any machine.
@@ -99,7 +101,9 @@ def fly(cache, request, solution, disturbance=None, config: GuidanceConfig = Gui
                 pending = (t + replan_latency_s, record, sol)
         seen_t, seen_x = (times[-lag], states[-lag]) if lag and len(states) >= lag else (t, x)
         speeds = guidance.setpoint(t, seen_x, seen_t)
-        elevator = guidance.elevator_rad(t, seen_x, seen_t)
+        planned = guidance.reference.elevator_rad(t + offsets)             # (steps,)
+        pitch = guidance.pitch_reference(t + offsets)                     # (steps, 2) or None
+        elevator = float(planned[0]) if pitch is None else sim.held_elevator_rad(planned[0], *pitch[0])
         times.append(t)
         states.append(x)
         flown.append(speeds)
@@ -108,10 +112,9 @@ def fly(cache, request, solution, disturbance=None, config: GuidanceConfig = Gui
         # the plan's splines at every physics step, the tracking correction held over the period
         spline = guidance.reference.speeds(t + offsets)              # (steps, 3)
         per_step = spline + (speeds - spline[0])
-        planned = guidance.reference.elevator_rad(t + offsets)          # (steps,), the feedback held alike
-        try:
-            sim.step_many(np.clip(per_step, 0.0, ac.limits.rotor_speed_max_rad_s),
-                          np.clip(planned + (elevator - planned[0]), -limit, limit))
+        try:      # the pitch hold, part of the vehicle, at every physics step in the simulator
+            sim.step_many(np.clip(per_step, 0.0, ac.limits.rotor_speed_max_rad_s), np.clip(planned, -limit, limit),
+                          pitch_reference=pitch)
         except ValueError as exc:     # a setpoint outside the sim's range: recorded, flight ends
             faults.append(f"sim refused a setpoint at {t:.2f} s: {exc}")
             break

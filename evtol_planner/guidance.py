@@ -32,7 +32,6 @@ from .model.atmosphere import density_kg_m3
 from .model.dynamics import horizontal_speed_m_s, rotor_axial_speeds_m_s, rotor_edgewise_speeds_m_s
 from .model.rotor_map_2d import planner_rotor_loads
 from .model.pitch import elevator_limit_rad, tail_of
-from .ocp.pitch_hold import PitchHold
 from .ocp.splines import ControlSchedule
 from .request import PlanRequest, RequestError
 
@@ -249,8 +248,8 @@ class Guidance:
         self._last_replan_index = 0
         self._multipliers = None                   # of the last re-plan (the re-plan grid)
         # an aircraft with a tail flies with its pitch stability augmentation (in either mode:
-        # it is part of the vehicle, ocp/pitch_hold.py)
-        self.pitch_hold = PitchHold() if tail_of(self.aircraft) is not None else None
+        # it is part of the vehicle, model/pitch_hold.py), on the plan's pitch
+        self.holds_pitch = tail_of(self.aircraft) is not None
 
     @property
     def closed_loop(self) -> bool:
@@ -269,14 +268,21 @@ class Guidance:
         state_time = t_s if state_time_s is None else state_time_s
         return self.tracker.setpoint(self.reference, state_time, state, omega, lead_s=max(0.0, t_s - state_time))
 
-    def elevator_rad(self, t_s: float, state=None, state_time_s=None) -> float:
-        """The elevator to fly at ``t_s``: the plan's, plus the pitch hold's feedback on the
-        pitch errors of ``state`` (flown at ``state_time_s``) against the plan; 0 without a tail."""
-        planned = float(self.reference.elevator_rad(t_s))
-        if self.pitch_hold is None or state is None or t_s >= self.end_s:
-            return planned
-        at = t_s if state_time_s is None else state_time_s
-        return self.pitch_hold.elevator_rad(self.aircraft, state, self.reference.state(at), planned)
+    def elevator_rad(self, t_s: float) -> float:
+        """The plan's elevator at ``t_s`` (0 without a tail). The aircraft's pitch hold adds its
+        feedback in the simulator, at its physics rate, toward ``pitch_reference``."""
+        return float(self.reference.elevator_rad(t_s))
+
+    def pitch_reference(self, t_s):
+        """(θ [rad], q [rad/s]) of the plan at ``t_s`` (an array of times: one row each; after
+        the plan's end, its end), which an aircraft with a tail holds with its pitch
+        augmentation (model/pitch_hold.py, flown by sim_node/simulator.py); None without a tail."""
+        if not self.holds_pitch:
+            return None
+        ref = self.reference
+        tau = np.clip(np.asarray(t_s, dtype=float) - ref.start_s, 0.0, ref.duration_s)
+        return np.stack([np.interp(tau, ref.time_s, ref.states[:, 2]), np.interp(tau, ref.time_s, ref.states[:, 3])],
+                        axis=-1)
 
     def replan_due(self, t_s: float) -> bool:
         """True once per re-plan period on the execution's time axis, while enough is left."""

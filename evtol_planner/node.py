@@ -302,13 +302,12 @@ class PlannerNode(Node):
 
     def stream_lead_s(self, guidance):
         """How far ahead of the sim the stream runs, in wall seconds. OPEN_LOOP_LEAD_S when its
-        setpoints are the plan's alone (open loop without a pitch hold): they do not age, and
-        this rides out a loaded machine's stalls (measured here: gaps of 0.1–1.3 s between
-        50 Hz ticks with a sim, the re-plan worker's start and a subscriber on the 2 cores).
-        STREAM_LEAD_S when they act on the flown state (the tracking law, the pitch hold): a
-        longer lead is a longer delay in their loop (a lead that grew with the ticks' gaps
-        saturated the GUAM pitch hold's elevator in a loaded CI run)."""
-        return OPEN_LOOP_LEAD_S if not guidance.closed_loop and guidance.pitch_hold is None else STREAM_LEAD_S
+        setpoints are the plan's alone (open loop; an aircraft with a tail holds its pitch in
+        the sim): they do not age, and this rides out a loaded machine's stalls (measured here:
+        gaps of 0.1–1.3 s between 50 Hz ticks with a sim, the re-plan worker's start and a
+        subscriber on the 2 cores). STREAM_LEAD_S when they act on the flown state (the
+        tracking law): a longer lead is a longer delay in its loop."""
+        return STREAM_LEAD_S if guidance.closed_loop else OPEN_LOOP_LEAD_S
 
     def _flown_state(self):
         """(plan time, state vector) of the latest sim/state on this stream, or None."""
@@ -421,7 +420,10 @@ class PlannerNode(Node):
             msg.header.stamp = self.get_clock().now().to_msg()
             msg.plan_time_s = float(ti)
             msg.lift_front_rad_s, msg.lift_rear_rad_s, msg.cruise_rad_s = (float(v) for v in speeds)
-            msg.elevator_rad = guidance.elevator_rad(min(ti, duration), *seen)
+            msg.elevator_rad = guidance.elevator_rad(min(ti, duration))
+            pitch = guidance.pitch_reference(ti)
+            if pitch is not None:       # the sim's pitch augmentation holds the plan's pitch
+                msg.pitch_hold, (msg.pitch_ref_rad, msg.pitch_rate_ref_rad_s) = True, (float(v) for v in pitch)
             self.setpoint_pub.publish(msg)
         self._last_sent_s = t
         if t >= duration:

@@ -6,7 +6,9 @@ the steady clock at ``real_time_factor``. It is live from its start: until the f
 a stream (and after ``sim/reset``) it holds the aircraft at hover trim at the configured
 altitude, the lift rotors at trim speed, and publishes state, rotors and odometry at its
 telemetry rate with ``plan_time_s`` = −1. Flight time (``AircraftState.time_s``, the clock of
-the disturbances) starts with the stream."""
+the disturbances) starts with the stream. An aircraft with a tail holds the plan's pitch that a
+setpoint with ``pitch_hold`` carries with its pitch augmentation at every physics step
+(evtol_planner/model/pitch_hold.py, Simulator.step_many)."""
 from __future__ import annotations
 
 import functools
@@ -36,7 +38,9 @@ from evtol_planner.model.wind import air_relative_velocity_m_s
 from sim_node.disturbances import Disturbance, DisturbanceError
 from evtol_planner import names
 from evtol_planner.diagnostics import ERROR, OK, WARN, TaskDiagnostics
-from sim_node.simulator import SetpointError, SetpointSchedule, Simulator, validate_elevator, validate_setpoint
+from sim_node.setpoints import (SetpointError, SetpointSchedule, validate_elevator, validate_pitch_reference,
+                                validate_setpoint)
+from sim_node.simulator import Simulator
 from sim_node.stream_monitor import StreamWindow
 
 
@@ -213,6 +217,7 @@ class SimNode(Node):
             speeds = validate_setpoint([msg.lift_front_rad_s, msg.lift_rear_rad_s, msg.cruise_rad_s],
                                        self.aircraft.limits.rotor_speed_max_rad_s)
             elevator = validate_elevator(msg.elevator_rad, self.aircraft)
+            pitch = validate_pitch_reference(msg.pitch_hold, msg.pitch_ref_rad, msg.pitch_rate_ref_rad_s, self.aircraft)
             if not math.isfinite(msg.plan_time_s):
                 raise SetpointError(f"field 'plan_time_s' = {msg.plan_time_s} is not finite")
         except SetpointError as exc:
@@ -225,7 +230,8 @@ class SimNode(Node):
         t_flight = self.sim.sim.time_s
         if self.last_setpoint_wall is not None and msg.plan_time_s >= 0 and self.schedule.anchor_s is not None:
             self.window.setpoint(now, msg.plan_time_s, msg.plan_time_s - (t_flight - self.schedule.anchor_s))
-        self.schedule.push(msg.plan_time_s, np.append(speeds, elevator), t_flight)   # [Ω (3), δ_e]
+        # [Ω (3), δ_e, θ_ref, q_ref]: the reference NaN without a pitch hold
+        self.schedule.push(msg.plan_time_s, np.concatenate([speeds, [elevator], pitch]), t_flight)
         if self.last_setpoint_wall is None:
             first = self.schedule.due(t_flight)                                # the stream's first
             self.sim.set_rotor_speeds(first[:3], first[3])
@@ -298,9 +304,11 @@ class SimNode(Node):
             controls = []
             for i in range(n):
                 s = self.schedule.due(t_sim + i * h)
-                controls.append(np.append(self.sim.speeds, self.sim.elevator_rad) if s is None else s)
+                controls.append(np.concatenate([self.sim.speeds, [self.sim.elevator_rad, np.nan, np.nan]])
+                                if s is None else s)
             controls = np.asarray(controls)
-            self.sim.step_many(controls[:, :3], controls[:, 3])
+            # with a tail, the vehicle's pitch augmentation on each step's reference (Simulator.step_many)
+            self.sim.step_many(controls[:, :3], controls[:, 3], pitch_reference=controls[:, 4:6])
             cost = (time.perf_counter() - t0) / n
             self.step_cost_s = 0.95 * self.step_cost_s + 0.05 * cost if self.steps else cost
             self.steps += n

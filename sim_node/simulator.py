@@ -2,7 +2,6 @@
 the energy state (eq 24), rotor speeds held constant over a step (zero-order hold)."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,12 +11,14 @@ from evtol_planner.model.bem import propeller_root_cells, station_geometry
 from evtol_planner.model.dynamics import rotor_axial_speeds_m_s
 
 from evtol_planner.model.environment import Environment
-from evtol_planner.model.pitch import elevator_limit_rad
+from evtol_planner.model.pitch import elevator_limit_rad, tail_of
+from evtol_planner.model.pitch_hold import PitchHold
 from evtol_planner.model.wind import air_relative_velocity_m_s
 
 from .disturbances import Disturbance, DisturbanceField
 from .edgewise_kernel import EDGEWISE_INFLOWS, EdgewiseStepper
 from .kernel import CAREFUL_NEWTON_ITERATIONS, RESIDUAL_TOL, StepKernel, phi_vector
+from .setpoints import validate_elevator, validate_setpoint
 
 CAREFUL_STEPS_AFTER_FAILURE = 16    # single careful steps after the fast kernel failed (a fold near)
 BATCH_STEPS = 8                     # steps per batched kernel call (step_many)
@@ -32,90 +33,6 @@ def _model_outputs(out, slices, column=0) -> ModelOutputs:
     return ModelOutputs(derivative=ydot[:6], power_w=float(ydot[6]), rotor_power_w=part("power", 3),
                         rotor_thrust_n=part("thrust", 3), rotor_torque_nm=part("torque", 3),
                         alpha_rad=float(part("alpha", 1)[0]), lift_n=float(part("lift", 1)[0]), phi_rad=None)
-
-
-class SetpointError(ValueError):
-    pass
-
-
-def validate_setpoint(speeds_rad_s, max_rad_s: float):
-    """Rejects NaN/inf, negative or absurd rotor speeds, naming the rotor and the range."""
-    names = ("lift_front_rad_s", "lift_rear_rad_s", "cruise_rad_s")
-    for name, value in zip(names, speeds_rad_s):
-        if not math.isfinite(value):
-            raise SetpointError(f"field '{name}' = {value!r} is not finite; allowed range [0, {max_rad_s}]")
-        if value < 0 or value > max_rad_s:
-            raise SetpointError(f"field '{name}' = {value!r} is outside the allowed range [0, {max_rad_s}]")
-    return np.array(speeds_rad_s, dtype=float)
-
-
-def validate_elevator(elevator_rad, aircraft) -> float:
-    """Rejects a non-finite elevator or one beyond the tail's ±limit; an aircraft without a
-    tail accepts only 0 (old setpoint streams carry no elevator: 0)."""
-    limit = elevator_limit_rad(aircraft)
-    value = float(elevator_rad)
-    if not abs(value) <= limit:
-        why = "" if limit else f" ('{aircraft.name}' has no tail)"
-        raise SetpointError(f"field 'elevator_rad' = {elevator_rad!r} is outside the allowed range "
-                            f"[{-limit}, {limit}]{why}")
-    return value
-
-
-class SetpointSchedule:
-    """Setpoints applied at their plan time, not at their arrival: the first setpoint of a
-    stream (or one whose plan time goes backwards: a new stream) anchors plan time 0 to the
-    current sim time, and drops what the stream before it had queued; each later one is applied
-    once sim time reaches anchor + plan time. A
-    wall-clock delay or jitter in delivery therefore does not shift the controls in sim time
-    (10 ms of shift moves the final altitude of the nominal transition by ~3 m open loop).
-    Between two scheduled setpoints the speeds are interpolated linearly."""
-
-    def __init__(self, maxlen=100_000):
-        from collections import deque
-
-        self._queue = deque(maxlen=maxlen)
-        self._anchor_s = None
-        self._last_plan_time_s = None
-        self._current = None          # (sim time, speeds) of the last setpoint that fell due
-
-    def push(self, plan_time_s: float, speeds, sim_time_s: float):
-        if plan_time_s < 0:                      # unscheduled: due now
-            self._queue.append((sim_time_s, speeds))
-            return
-        if self._anchor_s is None or plan_time_s < self._last_plan_time_s:
-            self._anchor_s = sim_time_s - plan_time_s
-            self._queue.clear()                  # the stream it replaces: not flown any further
-        self._last_plan_time_s = plan_time_s
-        self._queue.append((self._anchor_s + plan_time_s, speeds))
-
-    def due(self, sim_time_s: float):
-        """The speeds to fly at ``sim_time_s``: linear between the last due setpoint and the next
-        queued one (the stream samples smooth splines; holding each sample would act like half
-        a sample period of delay), the last one when none is queued, None before the first."""
-        while self._queue and self._queue[0][0] <= sim_time_s + 1e-9:
-            self._current = self._queue.popleft()
-        if self._current is None:
-            return None
-        t0, v0 = self._current
-        if not self._queue:
-            return v0
-        t1, v1 = self._queue[0]
-        w = 0.0 if t1 <= t0 else min(max((sim_time_s - t0) / (t1 - t0), 0.0), 1.0)
-        return np.asarray(v0) + w * (np.asarray(v1) - np.asarray(v0))
-
-    @property
-    def pending(self) -> bool:
-        """Setpoints queued that are not due yet (the sim is not holding the last one)."""
-        return bool(self._queue)
-
-    @property
-    def anchor_s(self):
-        """Sim time of the stream's plan time 0 (None before a stream)."""
-        return self._anchor_s
-
-    def clear(self):
-        self._queue.clear()
-        self._anchor_s = self._last_plan_time_s = self._current = None
 
 
 @dataclass
@@ -158,6 +75,7 @@ class Simulator:
         self.retried_steps = 0        # kernel attempts that did not converge
         self.reseeded_steps = 0       # steps a kernel flew from freshly found canonical roots
         self.unconverged_steps = 0    # numeric steps in edgewise flow whose annulus balances were not all met
+        self.pitch_hold = PitchHold() if tail_of(aircraft) is not None else None    # the vehicle's pitch augmentation
         omega_hover = hover_trim(aircraft, float(aircraft.initial_state(altitude_m)[5]))[0]
         self.hover_speeds_rad_s = np.array([omega_hover, omega_hover, 0.0])     # lift at hover trim, cruise stopped
         self.reset()
@@ -316,12 +234,17 @@ class Simulator:
             hi.append(np.ravel(first_hi))
         return np.concatenate(lo), np.concatenate(hi)
 
-    def step_many(self, speeds_rad_s, elevator_rad=None) -> None:
+    def step_many(self, speeds_rad_s, elevator_rad=None, pitch_reference=None) -> None:
         """len(speeds_rad_s) steps, step k flown at rotor speeds speeds_rad_s[k] and elevator
         elevator_rad[k] (None: the current elevator held), each validated as by
         set_rotor_speeds. The same steps as that many ``step`` calls, run BATCH_STEPS at a
         time in one compiled call where they converge (the per-call Python cost is then
-        shared); ``last_outputs`` belong to the last step."""
+        shared); ``last_outputs`` belong to the last step.
+
+        ``pitch_reference`` ((n, 2): the plan's θ [rad] and q [rad/s] at each step, NaN where a
+        setpoint carries none) makes an aircraft with a tail fly its pitch hold: each of those
+        steps flies ``held_elevator_rad`` of its elevator, on the state at the step's start,
+        and runs on its own (the feedback is not known before the step)."""
         speeds = np.asarray(speeds_rad_s, dtype=float).reshape(-1, 3)
         limit = self.aircraft.limits.rotor_speed_max_rad_s
         bad = ~(np.isfinite(speeds) & (speeds >= 0) & (speeds <= limit)).all(axis=1)
@@ -334,17 +257,42 @@ class Simulator:
             bad = ~(np.abs(elevators) <= elevator_limit_rad(self.aircraft))
             if bad.any():
                 validate_elevator(elevators[np.argmax(bad)], self.aircraft)     # raises, naming the range
+        held = self._pitch_references(pitch_reference, len(speeds))
         done = 0
         while done < len(speeds):
             if (self._batch is not None and self._phi is not None and len(speeds) - done >= BATCH_STEPS
-                    and self._careful_steps_left == 0):
+                    and self._careful_steps_left == 0 and not held[done:done + BATCH_STEPS].any()):
                 accepted = self._batch_steps(speeds[done:done + BATCH_STEPS], elevators[done:done + BATCH_STEPS])
                 done += accepted
                 if accepted:
                     continue
-            self.speeds, self.elevator_rad = speeds[done].copy(), float(elevators[done])
+            self.speeds = speeds[done].copy()
+            self.elevator_rad = (self.held_elevator_rad(elevators[done], *pitch_reference[done]) if held[done]
+                                 else float(elevators[done]))
             self.step()
             done += 1
+
+    def _pitch_references(self, pitch_reference, n: int) -> np.ndarray:
+        """(n,) bool: the steps that fly the pitch hold; refuses a reference for a tailless
+        aircraft and a half-given or infinite one."""
+        if pitch_reference is None:
+            return np.zeros(n, dtype=bool)
+        refs = np.asarray(pitch_reference, dtype=float)
+        if refs.shape != (n, 2):
+            raise ValueError(f"field 'pitch_reference' has shape {refs.shape}, must be ({n}, 2)")
+        given = np.isfinite(refs)
+        if np.any(given[:, 0] != given[:, 1]) or np.any(np.isinf(refs)):
+            raise ValueError("field 'pitch_reference' must hold a finite θ and q per step, or NaN for both")
+        held = given[:, 0]
+        if held.any() and self.pitch_hold is None:
+            raise ValueError(f"field 'pitch_reference' needs a tail: '{self.aircraft.name}' has none")
+        return held
+
+    def held_elevator_rad(self, planned_rad: float, pitch_ref_rad: float, pitch_rate_ref_rad_s: float) -> float:
+        """The elevator the pitch hold flies from the current state: ``planned_rad`` plus its
+        feedback toward the reference θ and q (model/pitch_hold.py), within the elevator limit."""
+        return self.pitch_hold.elevator_rad(self.aircraft, self.sim.state, (0.0, 0.0, pitch_ref_rad, pitch_rate_ref_rad_s),
+                                            planned_rad)
 
     def _batch_steps(self, speeds, elevators) -> int:
         """Up to BATCH_STEPS steps in one call; returns how many converged (those are kept)."""

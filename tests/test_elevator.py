@@ -77,7 +77,8 @@ def test_request_checks_the_initial_elevator(guam):
 
 
 def test_simulator_flies_the_elevator_as_the_numeric_model(guam):
-    from sim_node.simulator import SetpointError, Simulator
+    from sim_node.setpoints import SetpointError
+    from sim_node.simulator import Simulator
     sim = Simulator(guam)
     omega = hover_trim(guam)[0]
     state = np.array([25.0, 0.5, 0.04, 0.01, 0.0, guam.mission.altitude_m])
@@ -114,7 +115,7 @@ def test_simulator_flies_the_elevator_as_the_numeric_model(guam):
 
 
 def test_tailless_simulator_accepts_only_a_zero_elevator():
-    from sim_node.simulator import SetpointError, validate_elevator
+    from sim_node.setpoints import SetpointError, validate_elevator
     ac = load_aircraft()
     assert validate_elevator(0.0, ac) == 0.0            # an old stream's default
     with pytest.raises(SetpointError, match=r"\[-0.0, 0.0\] \('.*' has no tail\)"):
@@ -122,7 +123,7 @@ def test_tailless_simulator_accepts_only_a_zero_elevator():
 
 
 def test_setpoint_schedule_interpolates_the_elevator_with_the_speeds():
-    from sim_node.simulator import SetpointSchedule
+    from sim_node.setpoints import SetpointSchedule
     s = SetpointSchedule()
     s.push(0.0, np.array([100.0, 100.0, 50.0, 0.0]), 2.0)
     s.push(0.1, np.array([110.0, 90.0, 60.0, 0.2]), 2.0)
@@ -130,7 +131,7 @@ def test_setpoint_schedule_interpolates_the_elevator_with_the_speeds():
 
 
 def test_pitch_hold_gain_from_the_tail(guam):
-    from evtol_planner.ocp.pitch_hold import PitchHold
+    from evtol_planner.model.pitch_hold import PitchHold
     hold = PitchHold(frequency_rad_s=2.0, damping_ratio=0.5, min_speed_m_s=10.0)
     tail = guam.balance.tail
     state = [40.0, 0.0, 0.05, 0.0, 0.0, 0.0]             # sea level: ρ = 1.225
@@ -147,6 +148,79 @@ def test_pitch_hold_gain_from_the_tail(guam):
     slow = [5.0, 0.0, 0.05, 0.0, 0.0, 0.0]                # … and the feedback fades in as V²/V_h²
     full = guam.pitch_inertia_kg_m2 * (4.0 * 0.01 + 2.0 * 0.02) / (m_delta * 100.0 / 1600.0)
     assert hold.elevator_rad(guam, slow, [5.0, 0.0, 0.06, 0.02, 0.0, 0.0], 0.0) == pytest.approx(0.25 * full, rel=1e-6)
+
+
+def test_the_simulator_flies_the_pitch_hold_at_every_step(guam):
+    """With a pitch reference the simulator flies the hold itself: the elevator of a step is the
+    planned one plus δ_fb by hand (test above) on the state at that step's start, so 8 steps in
+    one call are the 8 single-step calls. In cruise trim at 50 m/s and 0.02 rad nose low of it,
+    the error follows the hold's second order (ω = 3, ζ = 0.8) over its first 0.5 s and stays
+    within 5 % of itself from 3 s on; the airframe alone, on the same controls, still has 29 %
+    of it at 4 s."""
+    from evtol_planner.model.atmosphere import density_kg_m3
+    from evtol_planner.trim import cruise_trim
+    from sim_node.simulator import Simulator
+    trim = cruise_trim(guam, 50.0)
+    theta_ref = trim.theta_rad
+    state = np.array([50.0 * math.cos(theta_ref), 50.0 * math.sin(theta_ref), theta_ref - 0.02, 0.0, 0.0,
+                      guam.mission.altitude_m])
+    speeds, planned = [0.0, 0.0, trim.cruise_rotor_speed_rad_s], trim.elevator_rad
+    a, b = Simulator(guam), Simulator(guam)
+    for s in (a, b):
+        s.sim.state[:] = state
+    a.step_many([speeds], [planned], pitch_reference=[[theta_ref, 0.0]])
+    tail = guam.balance.tail
+    m_delta = tail.position_m[0] * 0.5 * float(density_kg_m3(state[5])) * 50.0**2 * tail.surface.area_m2 \
+        * tail.surface.lift_slope_per_rad * tail.elevator_effectiveness
+    by_hand = planned + guam.pitch_inertia_kg_m2 * 9.0 * 0.02 / m_delta
+    assert a.elevator_rad == pytest.approx(by_hand, rel=1e-6) and a.elevator_rad < planned     # nose up: δ_e down
+    # one call of 8 steps = 8 calls of one (each step's feedback on its own start state)
+    a.sim.state[:] = state
+    a.step_many(np.tile(speeds, (8, 1)), np.full(8, planned), pitch_reference=np.tile([theta_ref, 0.0], (8, 1)))
+    for _ in range(8):
+        b.step_many([speeds], [planned], pitch_reference=[[theta_ref, 0.0]])
+    assert a.sim.state == pytest.approx(b.sim.state, rel=1e-10, abs=1e-12)
+    assert a.elevator_rad == pytest.approx(b.elevator_rad, rel=1e-10)
+    # the error dynamics over 4 s, on the reference and without it (the same controls)
+    w, z = 3.0, 0.8
+    wd = w * math.sqrt(1 - z * z)
+    ideal = lambda t: math.exp(-z * w * t) * (math.cos(wd * t) + z * w / wd * math.sin(wd * t))   # e/e₀, ė₀ = 0
+    errors = {}
+    for held in (True, False):
+        sim = Simulator(guam)
+        sim.sim.state[:] = state
+        errors[held] = []
+        for _ in range(8):              # 0.5 s each
+            refs = np.tile([theta_ref, 0.0], (100, 1)) if held else None
+            sim.step_many(np.tile(speeds, (100, 1)), np.full(100, planned), pitch_reference=refs)
+            errors[held].append((theta_ref - sim.sim.state[2]) / 0.02)
+    print(errors)
+    assert errors[True][0] == pytest.approx(ideal(0.5), abs=0.05)      # the hold's moment dominates at first
+    assert max(abs(e) for e in errors[True][5:]) < 0.05                # from 3 s: within 5 % (measured 2 %)
+    assert errors[False][-1] > 0.25                                     # alone: 29 % left at 4 s (the hold: 1 %)
+
+
+def test_a_pitch_reference_is_checked(guam):
+    """A setpoint's pitch hold: refused for a tailless aircraft and outside ±π/2, ±π, naming the
+    field and its range; without it the reference is NaN (no hold). The simulator refuses a
+    reference for a tailless aircraft and a half-given one."""
+    from sim_node.setpoints import SetpointError, validate_pitch_reference
+    from sim_node.simulator import Simulator
+    tailless = load_aircraft()
+    assert validate_pitch_reference(True, 0.1, -0.2, guam) == (0.1, -0.2)
+    assert all(math.isnan(v) for v in validate_pitch_reference(False, 5.0, 9.0, tailless))
+    with pytest.raises(SetpointError, match=r"field 'pitch_hold' = True needs a tail \('lift_plus_cruise' has none\)"):
+        validate_pitch_reference(True, 0.0, 0.0, tailless)
+    with pytest.raises(SetpointError, match=r"field 'pitch_ref_rad' = 1.6 is outside the allowed range \[-1.5708, 1.5708\]"):
+        validate_pitch_reference(True, 1.6, 0.0, guam)
+    with pytest.raises(SetpointError, match=r"field 'pitch_rate_ref_rad_s' = nan is outside the allowed range \[-3.1416, 3.1416\]"):
+        validate_pitch_reference(True, 0.0, math.nan, guam)
+    omega = hover_trim(tailless)[0]
+    with pytest.raises(ValueError, match="field 'pitch_reference' needs a tail"):
+        Simulator(tailless).step_many([[omega, omega, 0.0]], [0.0], pitch_reference=[[0.0, 0.0]])
+    Simulator(tailless).step_many([[omega, omega, 0.0]], [0.0], pitch_reference=[[math.nan, math.nan]])   # none: flown
+    with pytest.raises(ValueError, match="a finite θ and q per step, or NaN for both"):
+        Simulator(guam).step_many([[omega, omega, 0.0]], [0.0], pitch_reference=[[0.0, math.nan]])
 
 
 def test_guam_plan_uses_the_elevator_within_its_bounds_and_rate(guam, guam_plan):

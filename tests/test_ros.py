@@ -140,12 +140,11 @@ def _flown_against_plan(states, plan, seconds):
 
 
 def test_guam_run_flies_the_planned_elevator_over_ros(tmp_path):
-    """The GUAM aircraft (tail, elevator) planned, streamed and flown by the node processes at
-    half real time: the recorded setpoints and sim/rotors carry the plan's elevator (plus the pitch
-    hold's feedback), and the flight ends at the plan's speed. Measured over six runs: final
-    speed 49.98–50.07 m/s against 50.00, worst altitude deviation 0.31–0.96 m (the plan's band
-    is ±0.3 m; open loop, the early phase's pitch rests on the plan's differential thrust and
-    the stream's timing), elevator off the plan's by a median 0.002 rad and at most 0.02–0.18 rad."""
+    """The GUAM aircraft (tail, elevator, unstable in pitch) planned, streamed and flown by the
+    node processes at real time: the recorded setpoints carry the plan's elevator and its pitch
+    θ, q with pitch_hold set; the sim's pitch augmentation flies the hold on them at its
+    physics rate (sim/rotors: the plan's elevator plus its feedback), and the flight ends at
+    the plan's speed and within 2 m of its altitude."""
     import json
 
     import numpy as np
@@ -153,11 +152,8 @@ def test_guam_run_flies_the_planned_elevator_over_ros(tmp_path):
     from rosbags.typesys import Stores, get_typestore
     guam = Path(__file__).resolve().parents[1] / "evtol_planner" / "configs" / "lift_plus_cruise_guam.yaml"
     summary = tmp_path / "summary.json"
-    # at half real time: the pitch hold closes its loop across ROS (the planner's setpoints act on
-    # the flown state, 70 ms ahead), and in loaded CI runs at real time the stream's stalls of
-    # 0.1-0.6 s let the pitch-unstable airframe diverge (3 of 4 runs; docs/status.md, Open)
     cmd = [str(Path(sys.executable).parent / "evtol-planner"), "run", "--config", str(guam), "--record", str(tmp_path),
-           "--name", "guam", "--summary-json", str(summary), "--real-time-factor", "0.5"]
+           "--name", "guam", "--summary-json", str(summary)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     print(proc.stdout[-3000:], proc.stderr[-3000:])
     assert proc.returncode == 0
@@ -165,13 +161,13 @@ def test_guam_run_flies_the_planned_elevator_over_ros(tmp_path):
     assert out["final_speed_m_s"] == pytest.approx(out["planned_final_speed_m_s"], rel=0.01)
     assert out["max_altitude_deviation_m"] < 2.0
     bag = next(tmp_path.glob("*_guam"))
-    setpoints, rotors, plans = [], [], []
+    setpoints, rotors, plans, states = [], [], [], []
+    topics = {"/planner/rotor_setpoints": setpoints, "/sim/rotors": rotors, "/planner/latest_plan": plans,
+              "/sim/state": states}
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         for conn, _, raw in reader.messages():
-            if conn.topic in ("/planner/rotor_setpoints", "/sim/rotors", "/planner/latest_plan"):
-                msg = reader.deserialize(raw, conn.msgtype)
-                {"/planner/rotor_setpoints": setpoints, "/sim/rotors": rotors,
-                 "/planner/latest_plan": plans}[conn.topic].append(msg)
+            if conn.topic in topics:
+                topics[conn.topic].append(reader.deserialize(raw, conn.msgtype))
     plan = plans[-1]
     assert len(plan.elevator_control_points_rad) == 8 and len(plan.elevator_rad) == len(plan.time_s)
     t = np.array([s.plan_time_s for s in setpoints])
@@ -179,10 +175,21 @@ def test_guam_run_flies_the_planned_elevator_over_ros(tmp_path):
     inside = (t >= 0) & (t <= plan.duration_s)
     planned = np.interp(t[inside], plan.time_s, plan.elevator_rad)
     assert np.ptp(sent[inside]) > 0.5                                  # the elevator is used (±30°)
-    off = np.abs(sent[inside] - planned)
-    assert np.median(off) < 0.01 and off.max() < 0.3                  # the plan's, plus the pitch hold
-    flown = np.array([r.elevator_rad for r in rotors])
-    assert np.ptp(flown) > 0.5 and np.abs(flown).max() <= 0.5236 + 1e-9
+    assert np.abs(sent[inside] - planned).max() < 0.02                # the plan's (its samples interpolated)
+    assert all(s.pitch_hold for s, flown_here in zip(setpoints, inside) if flown_here)
+    for field, column in (("pitch_ref_rad", "theta_rad"), ("pitch_rate_ref_rad_s", "q_rad_s")):
+        ref = np.array([getattr(s, field) for s in setpoints])[inside]
+        assert np.abs(ref - np.interp(t[inside], plan.time_s, getattr(plan, column))).max() < 0.01, field
+    # the sim flies the plan's elevator plus its hold's feedback (a state and the rotors of one
+    # step share their stamp, so the state gives the rotors' plan time)
+    stamp = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)
+    plan_time = {stamp(m): m.plan_time_s for m in states}
+    flown = np.array([(plan_time[stamp(r)], r.elevator_rad) for r in rotors
+                      if 0 <= plan_time.get(stamp(r), -1.0) <= plan.duration_s])
+    assert len(flown) > 100 and np.ptp(flown[:, 1]) > 0.5 and np.abs(flown[:, 1]).max() <= 0.5236 + 1e-9
+    feedback = np.abs(flown[:, 1] - np.interp(flown[:, 0], plan.time_s, plan.elevator_rad))
+    print(f"pitch hold feedback: median {np.median(feedback):.4f} rad, largest {feedback.max():.4f} rad")
+    assert 0 < np.median(feedback) < 0.01 and feedback.max() < 0.3
 
 
 def test_two_aircraft_in_one_domain_fly_their_own_plans(tmp_path):

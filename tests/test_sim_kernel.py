@@ -41,7 +41,7 @@ def test_unconverged_newton_falls_back(default_aircraft):
 
 
 def test_setpoints_apply_at_their_plan_time():
-    from sim_node.simulator import SetpointSchedule
+    from sim_node.setpoints import SetpointSchedule
     s = SetpointSchedule()
     assert s.due(0.0) is None                 # nothing yet
     s.push(0.0, [10.0], sim_time_s=5.0)       # stream starts: plan 0 ↔ sim 5

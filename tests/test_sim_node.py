@@ -138,7 +138,17 @@ def test_elevator_setpoints_are_flown_reported_and_range_checked(peer):
     n = len(got["rotors"])
     assert _spin_for(node, 5, lambda: len(got["rotors"]) > n + 50)
     assert all(r.elevator_rad == 0.2 for r in got["rotors"][-50:])
-    assert sim.poll() is None
+    # a pitch reference beyond its range is rejected the same way, and a good one is taken
+    msg = _hover()
+    msg.elevator_rad, msg.pitch_hold, msg.pitch_ref_rad = 0.2, True, 2.0
+    pub.publish(msg)
+    assert _spin_for(node, 10, lambda: any("field 'pitch_ref_rad' = 2.0 is outside the allowed range "
+                                           "[-1.5708, 1.5708]" in m for m in errors())), _messages(got)
+    msg.pitch_ref_rad = 0.1
+    pub.publish(msg)
+    n = len(got["rotors"])
+    assert _spin_for(node, 5, lambda: len(got["rotors"]) > n + 50)
+    assert not any("= 0.1 " in m for m in errors()) and sim.poll() is None
 
 
 def test_setpoint_stream_stop_is_reported_held_and_resumed(peer):

@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 
 from ..model.aircraft import Aircraft, evaluate_model
 from ..model.pitch import elevator_limit_rad
-from .pitch_hold import PitchHold
+from ..model.pitch_hold import PitchHold
 from ..model.dynamics import ROTOR_GROUPS, STATE_NAMES, electrical_fields, horizontal_speed_m_s, transition_efficiency
 from .splines import ControlSchedule
 

@@ -1,5 +1,7 @@
-"""A pitch stability augmentation for re-simulating plans of an aircraft that is unstable in
-pitch (the GUAM lift+cruise with its CG behind the neutral point, docs/model.md).
+"""The pitch stability augmentation of an aircraft that is unstable in pitch (the GUAM
+lift+cruise with its CG behind the neutral point, docs/model.md): part of the vehicle, so the
+simulator flies it at its physics rate on the plan's pitch that each setpoint carries
+(sim_node/simulator.py), and the plan's re-simulation flies it continuously (ocp/resimulate.py).
 
 Flown open loop, such a plan diverges from any model difference however small: the rotor
 maps agree with the BEM to about 1e-6, and the pitch error still grows e-fold in about a
@@ -24,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.atmosphere import density_kg_m3
-from ..model.pitch import tail_of
+from .atmosphere import density_kg_m3
+from .pitch import tail_of
 
 
 @dataclass(frozen=True)
@@ -42,11 +44,15 @@ class PitchHold:
         return (tail.position_m[0] * dynamic_pressure * tail.surface.area_m2 * tail.surface.lift_slope_per_rad
                 * tail.elevator_effectiveness)
 
-    def elevator_rad(self, aircraft, state, plan_state, plan_elevator_rad: float) -> float:
-        """The plan's elevator plus δ_fb (module docstring), within the tail's limit."""
+    def feedback_rad(self, aircraft, state, pitch_ref_rad: float, pitch_rate_ref_rad_s: float) -> float:
+        """δ_fb (module docstring) on the pitch errors of ``state`` against the reference θ and q."""
         w, z = self.frequency_rad_s, self.damping_ratio
-        wanted = w**2 * (plan_state[2] - state[2]) + 2 * z * w * (plan_state[3] - state[3])     # rad/s²
+        wanted = w**2 * (pitch_ref_rad - state[2]) + 2 * z * w * (pitch_rate_ref_rad_s - state[3])     # rad/s²
         fade = min(1.0, (float(state[0]) ** 2 + float(state[1]) ** 2) / self.min_speed_m_s**2)
-        feedback = fade * aircraft.pitch_inertia_kg_m2 * wanted / self.elevator_moment_nm_per_rad(aircraft, state)
+        return fade * aircraft.pitch_inertia_kg_m2 * wanted / self.elevator_moment_nm_per_rad(aircraft, state)
+
+    def elevator_rad(self, aircraft, state, plan_state, plan_elevator_rad: float) -> float:
+        """The plan's elevator plus δ_fb against ``plan_state``'s θ and q, within the tail's limit."""
+        feedback = self.feedback_rad(aircraft, state, plan_state[2], plan_state[3])
         limit = tail_of(aircraft).elevator_limit_rad
         return float(np.clip(plan_elevator_rad + feedback, -limit, limit))
