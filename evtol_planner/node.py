@@ -281,11 +281,12 @@ class PlannerNode(Node):
 
     def plan_time_s(self):
         """The stream's plan time, on the sim's clock: once the sim flies this stream, the
-        latest state's plan time, moved on by the wall time since it arrived at the sim's
-        clock rate (``sim_rate``), plus the lead of ``stream_lead_s`` at that rate. A sim at
-        any real_time_factor, or one that falls
+        latest state's plan time moved on by the sim's clock since that state's stamp (the
+        clock now from its states, clock_rate.py), plus the lead of ``stream_lead_s`` at the
+        sim's clock rate (``sim_rate``). A sim at any real_time_factor, or one that falls
         behind on an overloaded machine, sets the pace, and setpoints and the tracking law's
-        states stay that lead apart. Before that, wall time since the start at the sim's clock
+        states stay that lead apart; after a stall of this process the stream catches up at
+        once, though the states it takes first are stale. Before that, wall time since the start at the sim's clock
         rate plus the lead; never backwards (a plan time going back would start a new stream
         on the sim)."""
         guidance, start = self.execution
@@ -295,7 +296,14 @@ class PlannerNode(Node):
         t = (now - start) * rate + lead_s
         s, received = self.latest_state, self.latest_state_wall
         if s is not None and received >= start and 0.0 <= s.plan_time_s <= t + max(1.0, rate):   # this stream's
-            sim_t = s.plan_time_s + (now - received) * rate     # the sim's plan time now
+            # the sim's plan time now: in flight its plan time and its clock move together, so
+            # it is the sim's clock now (clock_rate.py: right after a stall too, when the
+            # latest state is a stale one from the queue) plus the latest state's difference
+            clock_now = self.clock_rate.clock_at(now)
+            if clock_now is None:
+                sim_t = s.plan_time_s + (now - received) * rate
+            else:
+                sim_t = s.plan_time_s + clock_now - (s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec)
             t = sim_t + lead_s
         self._stream_t = max(self._stream_t, t)
         return self._stream_t
