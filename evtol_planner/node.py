@@ -14,7 +14,7 @@ import time
 import traceback
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from .ros_main import run_node
@@ -104,14 +104,17 @@ class PlannerNode(Node):
         self.replan_worker = ReplanWorker(self.get_parameter("config").value, warm)
         self.setpoint_period_s = 1.0 / float(self.get_parameter("setpoint_rate_hz").value)
         # the stream is paced by the sim's clock rate against the steady clock, so it never
-        # waits on /clock (with use_sim_time:=true the stamps still follow it)
-        self.create_timer(self.setpoint_period_s, self.stream_setpoint, callback_group=MutuallyExclusiveCallbackGroup(),
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # waits on /clock (with use_sim_time:=true the stamps still follow it); it is a thread
+        # of its own, not an executor timer: over ROS the executor's timer went uncalled for
+        # up to 2.4 s at a time with the process otherwise idle (benchmarks/guam_ros_runs.py)
+        self.stopping = threading.Event()
+        self.streamer = threading.Thread(target=self._run_stream, name="setpoint-stream", daemon=True)
         self.diagnostics = TaskDiagnostics(self, self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10),
                                            "evtol_planner")
         self.diagnostics.set("solver", OK, "ready: no request yet", publish=False)
         self.diagnostics.set("execution", OK, "idle", publish=False)
         self.create_timer(1.0, self.report, callback_group=self.group, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.streamer.start()
         self.get_logger().info(f"planner ready with aircraft '{self.aircraft.name}'")
 
     def report(self):
@@ -276,7 +279,7 @@ class PlannerNode(Node):
             self._check_anchor = True
         self.get_logger().info(f"executing plan ({guidance.end_s:.2f} s, {guidance.config.mode})")
         # plan time 0 goes out now: the sim anchors the plan's start on the stream's first
-        # setpoint, so it must not be the timer's first tick up to one period later
+        # setpoint, so it must not wait for the stream thread's next tick, up to one period later
         self.stream_setpoint()
 
     def plan_time_s(self):
@@ -363,7 +366,7 @@ class PlannerNode(Node):
     def stream_setpoint(self):
         """Setpoints up to the stream's plan time, ``setpoint_rate_hz`` per second of plan time:
         one per tick when the sim runs at real time, several when its clock runs faster."""
-        with self.stream_lock:          # the timer's and start_execution's calls never overlap
+        with self.stream_lock:          # the stream thread's and start_execution's calls never overlap
             self._stream_setpoints()
 
     def _restart_stream(self, missed_s):
@@ -438,7 +441,28 @@ class PlannerNode(Node):
             self.get_logger().info("plan executed; holding final setpoint on the sim")
             self.execution = None
 
+    def _run_stream(self):
+        """The stream's loop: ``stream_setpoint`` every setpoint period of the steady clock; a
+        late tick is not made up in a burst of ticks (each tick sends what is due)."""
+        next_tick = time.monotonic()
+        while not self.stopping.is_set():
+            try:
+                self.stream_setpoint()
+            except Exception as exc:     # shutdown under a publish ends the loop; anything else is reported
+                if self.stopping.is_set() or not self.context.ok():
+                    return
+                self.get_logger().error(f"setpoint stream: {type(exc).__name__}: {exc}")
+            next_tick += self.setpoint_period_s
+            delay = next_tick - time.monotonic()
+            if delay > 0:
+                self.stopping.wait(delay)
+            else:
+                next_tick = time.monotonic()
+
     def destroy_node(self):
+        self.stopping.set()
+        if self.streamer.is_alive():
+            self.streamer.join(timeout=2.0)
         self.replan_worker.close()
         super().destroy_node()
 
