@@ -57,4 +57,6 @@ class ClockRate:
         """The remote clock at local time ``arrival_s`` (module docstring), None before a rate."""
         if self.rate is None or not self.samples:
             return None
-        return max(c + (arrival_s - w) * self.rate for w, c in self.samples)
+        rate = self.rate
+        # a copy first: another thread may add a sample meanwhile (the planner's intake)
+        return max(c + (arrival_s - w) * rate for w, c in tuple(self.samples))

@@ -17,7 +17,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from .ros_main import run_node
+from .ros_main import OutsideExecutor, SubscriptionWaiter, run_node, take_queued
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from std_srvs.srv import Trigger
@@ -93,7 +93,10 @@ class PlannerNode(Node):
         self._check_anchor = False     # the next state of the stream is checked for a missed start
         self.latest_state, self.latest_state_wall = None, 0.0     # the latest sim/state and when it arrived
         self.clock_rate = ClockRate(CLOCK_RATE_WINDOW_S)    # of sim/state stamps against their arrival
-        self.create_subscription(AircraftState, names.SIM_STATE, self.on_state, 10, callback_group=self.group)
+        # sim/state is taken by a thread of its own (_run_intake), not by the executor, like the
+        # stream: the closed loop's input and output never wait on an executor turn
+        self.state_sub = self.create_subscription(AircraftState, names.SIM_STATE, self.on_state, 10,
+                                                  callback_group=OutsideExecutor())
         self._action = ActionServer(self, PlanTransitionAction, names.PLAN_ACTION, execute_callback=self.on_execute,
                                     goal_callback=self.on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
                                     callback_group=self.group)
@@ -109,12 +112,14 @@ class PlannerNode(Node):
         # up to 2.4 s at a time with the process otherwise idle (benchmarks/guam_ros_runs.py)
         self.stopping = threading.Event()
         self.streamer = threading.Thread(target=self._run_stream, name="setpoint-stream", daemon=True)
+        self.intake = threading.Thread(target=self._run_intake, name="state-intake", daemon=True)
         self.diagnostics = TaskDiagnostics(self, self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10),
                                            "evtol_planner")
         self.diagnostics.set("solver", OK, "ready: no request yet", publish=False)
         self.diagnostics.set("execution", OK, "idle", publish=False)
         self.create_timer(1.0, self.report, callback_group=self.group, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.streamer.start()
+        self.intake.start()
         self.get_logger().info(f"planner ready with aircraft '{self.aircraft.name}'")
 
     def report(self):
@@ -459,10 +464,26 @@ class PlannerNode(Node):
             else:
                 next_tick = time.monotonic()
 
+    def _run_intake(self):
+        """sim/state as it arrives (``on_state`` for each), from an rcl wait set of its own with
+        the GIL released while it waits (ros_main.SubscriptionWaiter)."""
+        waiter = SubscriptionWaiter([self.state_sub], self.context)
+        while not self.stopping.is_set():
+            try:
+                if waiter.wait(0.1):
+                    for msg in take_queued(self.state_sub, 100):
+                        self.on_state(msg)
+            except Exception as exc:     # shutdown under a take ends the loop; anything else is reported
+                if self.stopping.is_set() or not self.context.ok():
+                    return
+                self.get_logger().error(f"state intake: {type(exc).__name__}: {exc}")
+                time.sleep(0.1)
+
     def destroy_node(self):
         self.stopping.set()
-        if self.streamer.is_alive():
-            self.streamer.join(timeout=2.0)
+        for thread in (self.streamer, self.intake):
+            if thread.is_alive():
+                thread.join(timeout=2.0)
         self.replan_worker.close()
         super().destroy_node()
 
