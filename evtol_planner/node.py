@@ -17,7 +17,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from .ros_main import OutsideExecutor, SubscriptionWaiter, run_node, take_queued
+from .ros_main import OutsideExecutor, SubscriptionWaiter, run_node, run_paced, take_queued
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from std_srvs.srv import Trigger
@@ -46,6 +46,7 @@ STREAM_BURST_MAX = 200     # setpoints per stream tick at most (a fast sim's clo
 CLOCK_RATE_WINDOW_S = 0.5  # the sim's clock rate is measured over at least this much wall time
 CLOCK_WAIT_S = 5.0         # with use_sim_time, how long a plan waits for the first /clock before it is stamped
 LATE_ANCHOR_S = 0.25       # plan time a sim may miss of a stream's start before the stream starts again
+RECORDER_WAIT_S = 2.0      # how long a goal waits for a recorder's feedback subscription to reach this node
 
 
 def missed_start_s(plan_time_s: float, flight_time_s: float) -> float:
@@ -246,6 +247,7 @@ class PlannerNode(Node):
                                                constraint_violation=p.constraint_violation, elapsed_s=p.elapsed_s)
             goal_handle.publish_feedback(fb)
 
+        self._wait_for_recorders(RECORDER_WAIT_S)
         ok, message, plan = self._solve(goal_handle.request, progress, lambda: goal_handle.is_cancel_requested)
         if ok and self.execution is not None and self.execution[0].closed_loop and not goal_handle.is_cancel_requested:
             message = self._fly_closed_loop(goal_handle, message)
@@ -260,6 +262,24 @@ class PlannerNode(Node):
         else:
             goal_handle.abort()
         return result
+
+    def _wait_for_recorders(self, timeout_s: float):
+        """A recorder records the solve's feedback from its first iteration: until every
+        recorder node in this namespace is seen subscribed to the feedback topic by this node's
+        own discovery (the publishing side's: another node seeing it first, as `evtol-planner
+        run` does before its goal, leaves a fast solve's feedback unrecorded), at most
+        ``timeout_s``."""
+        feedback = self.resolve_topic_name(names.PLAN_FEEDBACK)
+        namespace = self.get_namespace()
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            recorders = {ns for name, ns in self.get_node_names_and_namespaces()
+                         if name == names.RECORDER_NODE and ns == namespace}
+            hearing = {info.node_namespace for info in self.get_subscriptions_info_by_topic(feedback)
+                       if info.node_name == names.RECORDER_NODE}
+            if recorders <= hearing:
+                return
+            time.sleep(0.02)
 
     def on_plan_service(self, request, response):
         ok, message, plan = self._solve(request)
@@ -447,22 +467,8 @@ class PlannerNode(Node):
             self.execution = None
 
     def _run_stream(self):
-        """The stream's loop: ``stream_setpoint`` every setpoint period of the steady clock; a
-        late tick is not made up in a burst of ticks (each tick sends what is due)."""
-        next_tick = time.monotonic()
-        while not self.stopping.is_set():
-            try:
-                self.stream_setpoint()
-            except Exception as exc:     # shutdown under a publish ends the loop; anything else is reported
-                if self.stopping.is_set() or not self.context.ok():
-                    return
-                self.get_logger().error(f"setpoint stream: {type(exc).__name__}: {exc}")
-            next_tick += self.setpoint_period_s
-            delay = next_tick - time.monotonic()
-            if delay > 0:
-                self.stopping.wait(delay)
-            else:
-                next_tick = time.monotonic()
+        """The stream's thread: ``stream_setpoint`` every setpoint period of the steady clock."""
+        run_paced(self, "setpoint stream", self.setpoint_period_s, self.stream_setpoint, self.stopping)
 
     def _run_intake(self):
         """sim/state as it arrives (``on_state`` for each), from an rcl wait set of its own with

@@ -3,6 +3,7 @@ message (exit 2) rather than a traceback."""
 from __future__ import annotations
 
 import os
+import time
 
 import rclpy
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -44,6 +45,28 @@ def run_node(make_node, program: str, threads: int = 1, args=None):
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+
+
+def run_paced(node, name: str, period_s: float, tick, stopping) -> None:
+    """``tick()`` every ``period_s`` of the steady clock until ``stopping`` is set: the body of
+    a node's own paced thread (the sim's steps, the planner's stream), not an executor timer. A
+    late tick is not made up by a burst of ticks (each tick does what is due). An exception is
+    logged on ``node`` as "``name``: …" and the loop goes on; one raised by the shutdown (the
+    context gone under a publish) ends it."""
+    next_tick = time.monotonic()
+    while not stopping.is_set():
+        try:
+            tick()
+        except Exception as exc:
+            if stopping.is_set() or not node.context.ok():
+                return
+            node.get_logger().error(f"{name}: {type(exc).__name__}: {exc}")
+        next_tick += period_s
+        delay = next_tick - time.monotonic()
+        if delay > 0:
+            stopping.wait(delay)
+        else:
+            next_tick = time.monotonic()
 
 
 def take_queued(subscription, limit: int, with_info: bool = False):

@@ -27,7 +27,7 @@ from rclpy.time import Time as RosTime
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
-from evtol_planner.ros_main import run_node, take_queued
+from evtol_planner.ros_main import run_node, run_paced, take_queued
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from std_srvs.srv import Trigger
 
@@ -144,21 +144,12 @@ class SimNode(Node):
         self.stepper.start()
 
     def run_steps(self):
-        next_tick = time.monotonic()
-        while not self.stopping.is_set():
-            try:
-                with self.lock:
-                    self.tick()
-            except Exception as exc:     # shutdown under a publish ends the loop; anything else is reported
-                if self.stopping.is_set() or not self.context.ok():
-                    return
-                self.get_logger().error(f"step loop: {type(exc).__name__}: {exc}")
-            next_tick += self.tick_period_s
-            delay = next_tick - time.monotonic()
-            if delay > 0:
-                self.stopping.wait(delay)
-            else:
-                next_tick = time.monotonic()    # behind: tick() re-anchors; no burst of ticks
+        """The step loop's thread: ``tick`` (under the lock) every tick period; behind, tick()
+        re-anchors the clock."""
+        def locked_tick():
+            with self.lock:
+                self.tick()
+        run_paced(self, "step loop", self.tick_period_s, locked_tick, self.stopping)
 
     def destroy_node(self):
         self.stopping.set()
