@@ -17,7 +17,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from .ros_main import OutsideExecutor, SubscriptionWaiter, run_node, run_paced, take_queued
+from .ros_main import OutsideExecutor, run_intake, run_node, run_paced, wait_for_subscribers
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from std_srvs.srv import Trigger
@@ -264,22 +264,14 @@ class PlannerNode(Node):
         return result
 
     def _wait_for_recorders(self, timeout_s: float):
-        """A recorder records the solve's feedback from its first iteration: until every
-        recorder node in this namespace is seen subscribed to the feedback topic by this node's
-        own discovery (the publishing side's: another node seeing it first, as `evtol-planner
-        run` does before its goal, leaves a fast solve's feedback unrecorded), at most
-        ``timeout_s``."""
-        feedback = self.resolve_topic_name(names.PLAN_FEEDBACK)
+        """A recorder records the solve's feedback from its first iteration: with a recorder in
+        this namespace, until this node's own discovery (the publishing side's) shows it
+        subscribed to the feedback topic, at most ``timeout_s``. (`evtol-planner run` sees the
+        recorder subscribed before its goal, but another node seeing it first left a fast
+        solve's feedback unrecorded.)"""
         namespace = self.get_namespace()
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            recorders = {ns for name, ns in self.get_node_names_and_namespaces()
-                         if name == names.RECORDER_NODE and ns == namespace}
-            hearing = {info.node_namespace for info in self.get_subscriptions_info_by_topic(feedback)
-                       if info.node_name == names.RECORDER_NODE}
-            if recorders <= hearing:
-                return
-            time.sleep(0.02)
+        if any(name == names.RECORDER_NODE and ns == namespace for name, ns in self.get_node_names_and_namespaces()):
+            wait_for_subscribers(self, [names.PLAN_FEEDBACK], names.RECORDER_NODE, timeout_s, poll_s=0.02)
 
     def on_plan_service(self, request, response):
         ok, message, plan = self._solve(request)
@@ -471,19 +463,8 @@ class PlannerNode(Node):
         run_paced(self, "setpoint stream", self.setpoint_period_s, self.stream_setpoint, self.stopping)
 
     def _run_intake(self):
-        """sim/state as it arrives (``on_state`` for each), from an rcl wait set of its own with
-        the GIL released while it waits (ros_main.SubscriptionWaiter)."""
-        waiter = SubscriptionWaiter([self.state_sub], self.context)
-        while not self.stopping.is_set():
-            try:
-                if waiter.wait(0.1):
-                    for msg in take_queued(self.state_sub, 100):
-                        self.on_state(msg)
-            except Exception as exc:     # shutdown under a take ends the loop; anything else is reported
-                if self.stopping.is_set() or not self.context.ok():
-                    return
-                self.get_logger().error(f"state intake: {type(exc).__name__}: {exc}")
-                time.sleep(0.1)
+        """The intake's thread: ``on_state`` for each sim/state as it arrives."""
+        run_intake(self, "state intake", self.state_sub, self.on_state, self.stopping)
 
     def destroy_node(self):
         self.stopping.set()

@@ -69,6 +69,42 @@ def run_paced(node, name: str, period_s: float, tick, stopping) -> None:
             next_tick = time.monotonic()
 
 
+def run_intake(node, name: str, subscription, on_message, stopping) -> None:
+    """``on_message`` for each message of ``subscription`` as it arrives, until ``stopping`` is
+    set: the body of a node's own intake thread, on an rcl wait set of its own with the GIL
+    released while it waits (SubscriptionWaiter; give the subscription an OutsideExecutor
+    group). Errors as in run_paced."""
+    waiter = SubscriptionWaiter([subscription], node.context)
+    while not stopping.is_set():
+        try:
+            if waiter.wait(0.1):
+                for message in take_queued(subscription, 100):
+                    on_message(message)
+        except Exception as exc:
+            if stopping.is_set() or not node.context.ok():
+                return
+            node.get_logger().error(f"{name}: {type(exc).__name__}: {exc}")
+            stopping.wait(0.1)
+
+
+def wait_for_subscribers(node, topics, node_name: str, timeout_s: float, while_waiting=None, poll_s: float = 0.1) -> bool:
+    """Whether ``node``'s own graph shows ``node_name`` in ``node``'s namespace subscribed to
+    every topic of ``topics`` (names relative to that namespace) within ``timeout_s``;
+    ``while_waiting()`` between the looks."""
+    deadline = time.monotonic() + timeout_s
+    namespace = node.get_namespace()
+    while True:
+        if all(any(info.node_name == node_name and info.node_namespace == namespace
+                   for info in node.get_subscriptions_info_by_topic(node.resolve_topic_name(topic)))
+               for topic in topics):
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        if while_waiting is not None:
+            while_waiting()
+        time.sleep(poll_s)
+
+
 def take_queued(subscription, limit: int, with_info: bool = False):
     """Up to ``limit`` messages already queued on ``subscription``, taken now, in order.
 

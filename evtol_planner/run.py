@@ -179,6 +179,8 @@ def _write_rerun(record_dir, config, spawn):
 def _fly(args, children, record_dir, disturbance, namespace="/") -> int:
     import rclpy
     from rclpy.action import ActionClient
+
+    from .ros_main import wait_for_subscribers
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -223,7 +225,7 @@ def _fly(args, children, record_dir, disturbance, namespace="/") -> int:
             return 4
         # the sim builds (on a fresh machine: compiles) its kernels before it subscribes; a plan
         # streamed before that would be flown from its middle, so wait for it
-        if not _wait_for_subscribers(node, supervise, [names.ROTOR_SETPOINTS], "sim", timeout_s=300.0):
+        if not wait_for_subscribers(node, [names.ROTOR_SETPOINTS], "sim", 300.0, supervise):
             print(f"[run] error: the sim did not subscribe to {node.resolve_topic_name(names.ROTOR_SETPOINTS)} "
                   "within 300 s", file=sys.stderr)
             return 4
@@ -346,27 +348,13 @@ def _gust_past_the_end(disturbance, plans):
     return None
 
 
-def _wait_for_subscribers(node, supervise, topics, node_name, timeout_s) -> bool:
-    """Waits until the graph shows ``node_name`` in ``node``'s namespace subscribed to every
-    topic in ``topics`` (names relative to that namespace), supervising the children meanwhile."""
-    deadline = time.monotonic() + timeout_s
-    namespace = node.get_namespace()
-    while time.monotonic() < deadline:
-        if all(any(info.node_name == node_name and info.node_namespace == namespace
-                   for info in node.get_subscriptions_info_by_topic(node.resolve_topic_name(topic)))
-               for topic in topics):
-            return True
-        supervise()
-        time.sleep(0.1)
-    return False
-
-
 def _wait_for_recorder(node, supervise, timeout_s) -> bool:
     """The recorder subscribed to every recorded topic, so that nothing published from the
     goal on (solver feedback included) is missed."""
+    from .ros_main import wait_for_subscribers
     from .telemetry.recorder import TOPICS
 
-    if not _wait_for_subscribers(node, supervise, [topic for topic, _ in TOPICS], names.RECORDER_NODE, timeout_s):
+    if not wait_for_subscribers(node, [topic for topic, _ in TOPICS], names.RECORDER_NODE, timeout_s, supervise):
         return False
     time.sleep(0.3)      # let the publishers' side of discovery catch up as well
     return True
