@@ -306,9 +306,9 @@ class PlannerNode(Node):
         sim's clock rate (``sim_rate``). A sim at any real_time_factor, or one that falls
         behind on an overloaded machine, sets the pace, and setpoints and the tracking law's
         states stay that lead apart; after a stall of this process the stream catches up at
-        once, though the states it takes first are stale. Before that, wall time since the start at the sim's clock
-        rate plus the lead; never backwards (a plan time going back would start a new stream
-        on the sim)."""
+        once, though the states it takes first are stale. Before that, wall time since the
+        start at the sim's clock rate plus the lead; never backwards (a plan time going back
+        would start a new stream on the sim)."""
         guidance, start = self.execution
         now = time.monotonic()
         rate = self.sim_rate()
