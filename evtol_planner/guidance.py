@@ -118,8 +118,13 @@ class Reference:
         return self.schedule.elevator_rad(np.asarray(t_s, dtype=float) - self.start_s)
 
     def state(self, t_s: float) -> np.ndarray:
-        tau = min(max(t_s - self.start_s, 0.0), self.duration_s)
-        return np.array([np.interp(tau, self.time_s, self.states[:, i]) for i in range(6)])
+        return self.states_at(t_s, range(6))
+
+    def states_at(self, t_s, columns) -> np.ndarray:
+        """The plan's state ``columns`` at ``t_s`` (scalar or array: its shape + one axis),
+        held at the plan's ends."""
+        tau = np.clip(np.asarray(t_s, dtype=float) - self.start_s, 0.0, self.duration_s)
+        return np.stack([np.interp(tau, self.time_s, self.states[:, i]) for i in columns], axis=-1)
 
     def energy_to_go_j(self, t_s: float) -> float:
         """The plan's energy over what is left of it (the re-plans' objective is the whole)."""
@@ -277,12 +282,7 @@ class Guidance:
         """(θ [rad], q [rad/s]) of the plan at ``t_s`` (an array of times: one row each; after
         the plan's end, its end), which an aircraft with a tail holds with its pitch
         augmentation (model/pitch_hold.py, flown by sim_node/simulator.py); None without a tail."""
-        if not self.holds_pitch:
-            return None
-        ref = self.reference
-        tau = np.clip(np.asarray(t_s, dtype=float) - ref.start_s, 0.0, ref.duration_s)
-        return np.stack([np.interp(tau, ref.time_s, ref.states[:, 2]), np.interp(tau, ref.time_s, ref.states[:, 3])],
-                        axis=-1)
+        return self.reference.states_at(t_s, (2, 3)) if self.holds_pitch else None
 
     def replan_due(self, t_s: float) -> bool:
         """True once per re-plan period on the execution's time axis, while enough is left."""

@@ -179,10 +179,10 @@ def _write_rerun(record_dir, config, spawn):
 def _fly(args, children, record_dir, disturbance, namespace="/") -> int:
     import rclpy
     from rclpy.action import ActionClient
-
-    from .ros_main import wait_for_subscribers
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from .ros_main import wait_for_subscribers
 
     from evtol_msgs.action import PlanTransition
     from evtol_msgs.msg import AircraftState, TransitionPlan
