@@ -34,8 +34,8 @@ $(STAMPS)/msgs: $(STAMPS)/deps $(wildcard msgs_schemas/evtol_msgs/*/*) msgs_sche
 	@touch $@
 
 # the project as a ROS package in the venv's prefix: ament index, package.xml, params, lib/evtol_planner
-$(STAMPS)/rospkg: $(STAMPS)/deps package.xml $(wildcard evtol_planner/configs/ros/*.yaml) evtol_planner/ros_package.py
-	$(PY) -m evtol_planner.ros_package install $(VENV) > /dev/null
+$(STAMPS)/rospkg: $(STAMPS)/deps package.xml $(wildcard evtol_planner/configs/ros/*.yaml) evtol_planner/ros/package.py
+	$(PY) -m evtol_planner.ros.package install $(VENV) > /dev/null
 	@touch $@
 
 $(STAMPS)/project: $(STAMPS)/msgs $(STAMPS)/rospkg
@@ -49,8 +49,9 @@ demo: $(STAMPS)/project
 # the tests without ROS nodes on both cores (a file per worker: its module fixtures are built
 # once), then the ROS ones alone, whose nodes keep real-time budgets; both always run
 test: $(STAMPS)/project
-	@$(PY) -m pytest -q --durations=10 -n 2 --dist loadfile -m "not ros" tests; offline=$$?; \
-	$(PY) -m pytest -q --durations=10 -m ros tests; ros=$$?; \
+	@t0=$$(date +%s); $(PY) -m pytest -q --durations=10 -n 2 --dist loadfile -m "not ros" tests; offline=$$?; \
+	t1=$$(date +%s); $(PY) -m pytest -q --durations=10 -m ros tests; ros=$$?; t2=$$(date +%s); \
+	echo "make test: offline pass $$((t1 - t0)) s (exit $$offline), ROS pass $$((t2 - t1)) s (exit $$ros), total $$((t2 - t0)) s"; \
 	test $$offline -eq 0 && test $$ros -eq 0
 
 clean:

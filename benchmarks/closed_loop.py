@@ -1,11 +1,11 @@
 """Open loop beside closed loop under the closed-loop issue's five scenarios, in fast mode
-(evtol_planner/flight.py: the ROS run's simulator, disturbances and guidance policy, stepped
+(evtol_planner/closed_loop/flight.py: the ROS run's simulator, disturbances and guidance policy, stepped
 directly).
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/closed_loop.py [--out benchmarks/results/closed_loop_DATE]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/closed_loop.py [--out STEM]   (default benchmarks/results/closed_loop/DATE)
 
 A scenario's ``rotor_flow`` is the simulator's alone: the planner keeps the config's axial
-maps, the sim flies the azimuthal BEM with its dynamic inflow (sim_node/edgewise_kernel.py).
+maps, the sim flies the azimuthal BEM with its dynamic inflow (evtol_planner/sim/edgewise_kernel.py).
 
 Targets (2-core machine): closed loop keeps the maximum altitude deviation ≤ 2 m and ends
 within 1 m/s of the final-speed target in every scenario; re-plan latency p95 ≤ 150 ms. The
@@ -27,6 +27,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from results_path import run_stem  # noqa: E402
 
 SCENARIOS = {
     "still air": {},
@@ -42,15 +44,15 @@ SCENARIOS = {
 
 def main():
     from evtol_planner.config import load_aircraft
-    from evtol_planner.flight import PHYSICS_RATE_HZ, REPLAN_LATENCY_S, fly
-    from evtol_planner.guidance import REPLAN_INTERVALS, GuidanceConfig
+    from evtol_planner.closed_loop.flight import PHYSICS_RATE_HZ, REPLAN_LATENCY_S, fly
+    from evtol_planner.closed_loop.guidance import REPLAN_INTERVALS, GuidanceConfig
     from evtol_planner.ocp.cache import ProblemCache
     from evtol_planner.request import PlanRequest, resolve_request
-    from sim_node.disturbances import Disturbance
-    from sim_node.simulator import Simulator
+    from evtol_planner.sim.disturbances import Disturbance
+    from evtol_planner.sim.simulator import Simulator
 
     ap = argparse.ArgumentParser()
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / f"closed_loop_{dt.date.today()}"))
+    ap.add_argument("--out", default=None)
     args = ap.parse_args()
     ac = load_aircraft()
     cache = ProblemCache(ac)
@@ -95,8 +97,9 @@ def main():
                  f"{'met' if lat95 <= 0.150 else 'not met'})")
     text = "\n".join(lines)
     print(text)
-    Path(args.out + ".txt").write_text(text + "\n")
-    Path(args.out + ".json").write_text(json.dumps(results, indent=1, default=str))
+    out = args.out or str(run_stem("closed_loop"))
+    Path(out + ".txt").write_text(text + "\n")
+    Path(out + ".json").write_text(json.dumps(results, indent=1, default=str))
 
 
 if __name__ == "__main__":

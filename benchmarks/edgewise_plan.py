@@ -1,6 +1,6 @@
 """The nominal plan on edgewise rotor maps (model/rotor_map_2d.py), against the axial one.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/edgewise_plan.py [--config CONFIG.yaml] [--out benchmarks/results/edgewise_plan_DATE]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/edgewise_plan.py [--config CONFIG.yaml] [--out STEM]
 
 In one process: the aircraft (default: the shipped default config) planned with its axial maps (the baseline) and with
 ``rotor_flow: edgewise`` (2-D maps over ψ and χ, the H-forces in eqs 1–2), each solved three
@@ -41,10 +41,10 @@ def _plan(aircraft, label, lines):
         sol = cache.solve(PlanRequest(), warm_start=False)
         times.append(time.perf_counter() - t0)
     plan = plan_from_solution(sol, aircraft)
-    lines.append(f"{label}: E = {plan['energy_j'] / 1e6:.4f} MJ shaft, "
-                 f"{(plan['electrical_energy_j'] or plan['energy_j']) / 1e6:.4f} MJ battery, "
-                 f"T = {plan['duration_s']:.3f} s, eta = {100 * plan['efficiency']:.2f} %, "
-                 f"x_f = {plan['states']['x_m'][-1]:.1f} m, {sol.iterations} iterations, "
+    lines.append(f"{label}: E = {plan.energy_j / 1e6:.4f} MJ shaft, "
+                 f"{(plan.electrical_energy_j or plan.energy_j) / 1e6:.4f} MJ battery, "
+                 f"T = {plan.duration_s:.3f} s, eta = {100 * plan.efficiency:.2f} %, "
+                 f"x_f = {plan.states['x_m'][-1]:.1f} m, {sol.iterations} iterations, "
                  f"solve {statistics.median(times):.3f} s (median of {[round(t, 3) for t in times]}), "
                  f"build {build_s:.1f} s (maps from the cache or tabulated)")
     return plan, statistics.median(times)
@@ -62,14 +62,14 @@ def map_against_bem(plan, aircraft):
     from evtol_planner.model.rotor_map_2d import (edgewise_angle_rad, edgewise_reference_speed_squared_m2_s2,
                                                   edgewise_rotor_map)
 
-    t = np.asarray(plan["time_s"])
-    u, w = (np.asarray(plan["states"][n]) for n in ("u_m_s", "w_m_s"))
-    rho = density_kg_m3(np.asarray(plan["states"]["h_m"]))
+    t = np.asarray(plan.time_s)
+    u, w = (np.asarray(plan.states[n]) for n in ("u_m_s", "w_m_s"))
+    rho = density_kg_m3(np.asarray(plan.states["h_m"]))
     out = {}
     for group, vx, ve in zip(ROTOR_GROUPS, rotor_axial_speeds_m_s(u, w), rotor_edgewise_speeds_m_s(u, w)):
         rotor = aircraft.cruise_rotor if group == "cruise" else aircraft.lift_rotor
         r = rotor.radius_m
-        omega = np.asarray(plan["rotor_speed_rad_s"][group])
+        omega = np.asarray(plan.rotor_speed_rad_s[group])
         c_t = edgewise_rotor_map(rotor).coefficients(advance_angle_rad(omega, vx, r),
                                                      edgewise_angle_rad(omega, vx, ve, r))[0]
         mapped = rho * edgewise_reference_speed_squared_m2_s2(omega, vx, ve, r) * np.pi * r**2 * c_t
@@ -104,8 +104,8 @@ def main():
         lines.append(f"map against the azimuthal BEM along the plan, {group}: largest |T_BEM - T_map| "
                      f"{v['max_abs_n']:.2f} N, thrust impulse {v['impulse_n_s']:+.2f} N s")
     t0 = time.perf_counter()
-    x0 = [edge_plan["states"][n][0] for n in ("u_m_s", "w_m_s", "theta_rad", "q_rad_s", "x_m", "h_m")]
-    resim = resimulate(edgewise, schedule_from_plan(edge_plan, edgewise), float(edge_plan["duration_s"]), x0)
+    x0 = [edge_plan.states[n][0] for n in ("u_m_s", "w_m_s", "theta_rad", "q_rad_s", "x_m", "h_m")]
+    resim = resimulate(edgewise, schedule_from_plan(edge_plan, edgewise), float(edge_plan.duration_s), x0)
     cmp = compare(edge_plan, resim, edgewise)
     lines.append(f"re-simulated through the azimuthal BEM in {time.perf_counter() - t0:.0f} s: "
                  f"E = {resim['energy_j'] / 1e6:.4f} MJ ({100 * cmp['energy_rel_diff']:+.3f} %), "
@@ -119,8 +119,8 @@ def main():
         summary = {"axial": {k: axial_plan[k] for k in ("energy_j", "electrical_energy_j", "duration_s", "efficiency")},
                    "edgewise": {k: edge_plan[k] for k in ("energy_j", "electrical_energy_j", "duration_s", "efficiency")},
                    "solve_s": {"axial": axial_s, "edgewise": edge_s},
-                   "iterations": {"axial": axial_plan["solver"]["iterations"],
-                                  "edgewise": edge_plan["solver"]["iterations"]},
+                   "iterations": {"axial": axial_plan.solver["iterations"],
+                                  "edgewise": edge_plan.solver["iterations"]},
                    "map_against_bem": against,
                    "resimulation": {k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")}}
         args.out.with_suffix(".json").write_text(json.dumps(summary, indent=2) + "\n")

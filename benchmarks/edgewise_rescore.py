@@ -1,6 +1,6 @@
 """The nominal plan (planned with axial-flow rotor maps) against the edgewise rotor model.
 
-    .venv/bin/python benchmarks/edgewise_rescore.py [--out benchmarks/results/edgewise_rescore_DATE.md]
+    .venv/bin/python benchmarks/edgewise_rescore.py [--out benchmarks/results/edgewise_rescore/DATE.md]
 
 Two measures of what the axial model leaves out (model/edgewise.py):
   1. Rescored on the planned path: at every plan point the rotor speeds that give the same
@@ -67,7 +67,7 @@ def main():
     rho = density_kg_m3(x[:, 5])
     vx = rotor_axial_speeds_m_s(x[:, 0], x[:, 1])
     ve = rotor_edgewise_speeds_m_s(x[:, 0], x[:, 1])
-    lines = [f"Nominal plan (default aircraft, axial maps): E = {plan['energy_j'] / 1e6:.3f} MJ, T = {plan['duration_s']:.2f} s.",
+    lines = [f"Nominal plan (default aircraft, axial maps): E = {plan.energy_j / 1e6:.3f} MJ, T = {plan.duration_s:.2f} s.",
              ""]
     t0 = time.perf_counter()
     lift, lift_power, h_lift = [], np.zeros((len(t), 2)), np.zeros((len(t), 2))
@@ -93,8 +93,8 @@ def main():
               f"fall by up to {np.max(omega[:, :2] - np.stack(lift, 1)):.1f} rad/s for the same thrust "
               f"(rescored in {rescore_s:.0f} s).", ""]
     t1 = time.perf_counter()
-    x0 = np.array([plan["states"][k][0] for k in plan["states"]])
-    flown = {name: resimulate(ac, schedule_from_plan(plan), plan["duration_s"], x0, rtol=1e-6, atol=1e-6)
+    x0 = np.array([plan.states[k][0] for k in plan.states])
+    flown = {name: resimulate(ac, schedule_from_plan(plan), plan.duration_s, x0, rtol=1e-6, atol=1e-6)
              for name, ac in (("axial", axial_ac), ("edgewise", edge_ac))}
     flight_s = time.perf_counter() - t1
     lines += ["| open loop, the plan's rotor speeds | E [MJ] | final speed [m/s] | final altitude − start [m] | "

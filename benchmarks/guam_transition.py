@@ -3,7 +3,7 @@ properties) against the placeholder configuration: E, T, the pitch history, and 
 pitch control between lift-rotor differential thrust and the elevator; and the checks of the
 GUAM plan through the full model.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/guam_transition.py [--out benchmarks/results/guam_transition_DATE]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/guam_transition.py [--out STEM]   (default benchmarks/results/guam_transition/DATE)
 
 Checks of the GUAM plan (an aircraft unstable in pitch, model/pitch_hold.py):
   - re-simulation with DOP853 (rtol 1e-8) through the numeric BEM, with the pitch hold;
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import sys
 import time
 from pathlib import Path
@@ -25,10 +24,12 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from results_path import run_stem  # noqa: E402
 
 from evtol_planner.config import DEFAULT_CONFIG, load_aircraft  # noqa: E402
-from evtol_planner.flight import fly  # noqa: E402
-from evtol_planner.guidance import GuidanceConfig  # noqa: E402
+from evtol_planner.closed_loop.flight import fly  # noqa: E402
+from evtol_planner.closed_loop.guidance import GuidanceConfig  # noqa: E402
 from evtol_planner.io import atomic_write_text, write_json  # noqa: E402
 from evtol_planner.ocp.cache import ProblemCache  # noqa: E402
 from evtol_planner.model.pitch_hold import PitchHold  # noqa: E402
@@ -57,7 +58,7 @@ def nominal(config_path):
 def divergence_time_s(ac, sol, threshold_rad=0.05):
     """The simulator flying the plan's controls and elevator alone: the first time the pitch
     error exceeds ``threshold_rad`` (None if it never does)."""
-    from sim_node.simulator import Simulator
+    from evtol_planner.sim.simulator import Simulator
     sim = Simulator(ac, 1 / 200, sol.request.altitude_m)
     schedule = schedule_from_plan(plan_from_solution(sol, ac), ac)
     steps = int(sol.duration_s * 200)
@@ -126,9 +127,9 @@ def plot(path, runs):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / f"guam_transition_{datetime.date.today()}"))
+    ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
-    out = Path(args.out)
+    out = Path(args.out) if args.out else run_stem("guam_transition")
     results, runs = {}, {}
     for name, path in (("placeholder", DEFAULT_CONFIG), ("guam", GUAM_CONFIG)):
         ac, req, cache, sol, plan, authority, times = nominal(path)
@@ -143,7 +144,7 @@ def main(argv=None):
             guam = (ac, req, cache, sol, plan)
     ac, req, cache, sol, plan = guam
     t0 = time.perf_counter()
-    resim = resimulate(ac, schedule_from_plan(plan, ac), plan["duration_s"], sol.states[0], output_times=sol.time_s,
+    resim = resimulate(ac, schedule_from_plan(plan, ac), plan.duration_s, sol.states[0], output_times=sol.time_s,
                        pitch_hold=PitchHold(), reference=(sol.time_s, sol.states))
     cmp = compare(plan, resim, ac)
     theta_err = np.abs(np.array(resim["states"]["theta_rad"]) - sol.states[:, 2]).max()

@@ -1,7 +1,7 @@
 """The default aircraft's nominal plan, one model term at a time: what each change of the
 model does to E, T, η and x_f.
 
-    .venv/bin/python benchmarks/model_terms.py [--out benchmarks/results/model_terms_DATE.md]
+    .venv/bin/python benchmarks/model_terms.py [--out benchmarks/results/model_terms/DATE.md]
 
 Each row adds one term to the one above:
   1. uniform stations, trapezoid in r, C_Lα = 2π, shaft energy (the paper's terms);
@@ -52,9 +52,9 @@ def variants():
 def battery_energy_j(plan, powertrain_aircraft):
     from evtol_planner.model.dynamics import electrical_power_w
     n = powertrain_aircraft.lift_rotors_per_group
-    p = plan["power_w"]
+    p = plan.power_w
     shaft = n * (np.array(p["lift_front"]) + np.array(p["lift_rear"])) + np.array(p["cruise"])
-    return float(np.trapezoid(electrical_power_w(powertrain_aircraft, shaft), plan["time_s"]))
+    return float(np.trapezoid(electrical_power_w(powertrain_aircraft, shaft), plan.time_s))
 
 
 def main():
@@ -74,9 +74,9 @@ def main():
         sol = ProblemCache(ac).solve(PlanRequest())
         wall = time.perf_counter() - t0
         plan = plan_from_solution(sol, ac)
-        battery = plan["electrical_energy_j"] or battery_energy_j(plan, shipped)
-        x_f = plan["states"]["x_m"][-1]
-        row = (plan["energy_j"], battery, plan["duration_s"], plan["efficiency"], x_f)
+        battery = plan.electrical_energy_j or battery_energy_j(plan, shipped)
+        x_f = plan.states["x_m"][-1]
+        row = (plan.energy_j, battery, plan.duration_s, plan.efficiency, x_f)
         delta = "" if previous is None else (
             f" (ΔE {100 * (row[0] / previous[0] - 1):+.2f} %, ΔE_batt {100 * (row[1] / previous[1] - 1):+.2f} %, "
             f"ΔT {row[2] - previous[2]:+.2f} s, Δη {100 * (row[3] - previous[3]):+.2f} pt, Δx_f {row[4] - previous[4]:+.0f} m)")

@@ -1,7 +1,7 @@
 """Peer benchmark: the nominal transition of the default aircraft in Dymos (OpenMDAO), beside
 the project's planner on the same problem, in one run.
 
-    .venv/bin/python benchmarks/peer_dymos.py [--segments 40] [--out benchmarks/results/peer_dymos.txt]
+    .venv/bin/python benchmarks/peer_dymos.py [--segments 40] [--out FILE.txt]   (default benchmarks/results/peer_dymos/DATE.txt)
 
 The same physics, not a re-derivation: the ODE is an OpenMDAO component around the project's
 own model at one point (``model.symbolic.map_node_function`` calling the rotor maps' splines,
@@ -33,6 +33,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from results_path import run_stem  # noqa: E402
 
 DIFFERENCES = (
     "controls: Dymos's own (a value per control node, continuous with continuous rate), not the project's "
@@ -210,7 +212,7 @@ def dymos_plan(aircraft, time_s, states, energy_j, history, knots: int = 201) ->
     duration = float(time_s[-1])
     samples = np.maximum(history(np.linspace(0.0, duration, knots)), 0.0)
     final = states[-1]
-    return {"schema": "evtol-transition/plan/1", "kind": "dymos", "energy_j": energy_j, "duration_s": duration,
+    return {"schema": "evtol-transition/plan/1", "transcription": "dymos", "energy_j": energy_j, "duration_s": duration,
             "final_speed_m_s": float(horizontal_speed_m_s(final[0], final[1], final[2])),
             "control_points": {g: samples[:, i].tolist() for i, g in enumerate(ROTOR_GROUPS)},
             "time_s": list(map(float, time_s)),
@@ -287,7 +289,7 @@ def solve_project(aircraft, workdir):
     resim = resimulate_plan(plan, Path(workdir))
     return {"solver": "evtol-planner (Hermite–Simpson, 60 intervals, 8 knots), IPOPT", "build_s": t1 - t0,
             "solve_s": t2 - t1, "iterations": sol.iterations, "success": sol.success, "message": sol.status,
-            "energy_j": sol.energy_j, "duration_s": sol.duration_s, "efficiency": plan["efficiency"],
+            "energy_j": sol.energy_j, "duration_s": sol.duration_s, "efficiency": plan.efficiency,
             "nodes": len(sol.time_s), "resim_energy_j": resim["energy_j"],
             "resim_final_speed_m_s": resim["final_speed_m_s"], "resim_final_h_m": resim["states"]["h_m"][-1]}
 
@@ -317,7 +319,7 @@ def main():
     ap.add_argument("--full-grid-iterations", type=int, default=40,
                     help="SLSQP iterations of the extra row on the project's grid size (Radau, 40 segments: "
                          "120 nodes); 0 skips it")
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "peer_dymos.txt"))
+    ap.add_argument("--out", default=None)
     args = ap.parse_args()
     from evtol_planner.config import load_aircraft
     import dymos
@@ -344,8 +346,9 @@ def main():
               "# default aircraft, nominal transition (45 m/s, 100 m). Differences in formulation:\n")
     text = header + differences() + table(rows, ours) + "\n"
     print(text)
-    Path(args.out).write_text(text)
-    (Path(args.out).with_suffix(".json")).write_text(json.dumps(rows, indent=1))
+    out = Path(args.out) if args.out else run_stem("peer_dymos", ".txt")
+    out.write_text(text)
+    (out.with_suffix(".json")).write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

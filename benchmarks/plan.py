@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/plan.py [--runs 5] [--config default|paper_code|edgewise|both, or a comma list]
         [--transcription collocation|trapezoidal|paper|both]
 
-Targets (issue 3, this 2-core machine): default collocation plan, build + solve in a fresh
+Targets (this 2-core machine): default collocation plan, build + solve in a fresh
 process ≤ 3 s median; solve alone ≤ 1 s; warm re-solve ≤ 0.5 s. Compiled point functions are
 cached on disk (evtol_planner/compiled.py): the first run on a machine compiles them, and
 that one-off cost is reported separately, not in the medians. The rotor maps (model/rotor_map.py)

@@ -9,7 +9,7 @@ time, the multipliers); then solves every ``--every``-th of them again, ``--roun
 and prints ms per IPOPT iteration, converged count and latency p50 / p95. The baseline in the
 same process is the nominal plan's cold solve, timed between the rounds: this machine's speed
 drifts by 20–30 % over minutes, and the ratio of the two is what compares across runs
-(benchmarks/results/replan_latency_2026-12-17.md).
+(benchmarks/results/replan_corpus/2026-12-17.md).
 """
 from __future__ import annotations
 
@@ -26,9 +26,9 @@ sys.path.insert(0, str(ROOT))
 
 def capture(cache, request, solution):
     """The arguments of every re-plan of the gust flight (guidance.solve_replan's)."""
-    import evtol_planner.guidance as guidance
-    from evtol_planner.flight import fly
-    from sim_node.disturbances import Disturbance
+    import evtol_planner.closed_loop.guidance as guidance
+    from evtol_planner.closed_loop.flight import fly
+    from evtol_planner.sim.disturbances import Disturbance
 
     captured, solve = [], guidance.solve_replan
 
@@ -46,7 +46,7 @@ def capture(cache, request, solution):
 
 def main():
     from evtol_planner.config import load_aircraft
-    from evtol_planner.guidance import solve_replan
+    from evtol_planner.closed_loop.guidance import solve_replan
     from evtol_planner.ocp.cache import ProblemCache
     from evtol_planner.request import PlanRequest, resolve_request
 
@@ -68,7 +68,8 @@ def main():
         baseline.append(time.perf_counter() - t0)
         for item in corpus:
             t0 = time.perf_counter()
-            _, ok, its, _ = solve_replan(cache, *item)
+            sol = solve_replan(cache, *item)
+            ok, its = bool(sol.success), sol.iterations
             latencies.append(time.perf_counter() - t0)
             iterations += its
             converged += ok

@@ -1,10 +1,10 @@
-"""Simulator benchmark (issue 5): physics throughput in fast mode, the CPU share that 200 Hz
+"""Simulator benchmark: physics throughput in fast mode, the CPU share that 200 Hz
 real time needs, and the setpoint → state latency through ROS 2.
 
     .venv/bin/python benchmarks/sim.py [--latency-seconds 20] [--skip-latency]
 
 Throughput: one RK4 step (BEM in all four stages) per call, timed over the default plan's
-transition controls (benchmarks/results/plan_default_collocation.json: fold crossings,
+transition controls (benchmarks/data/plan_default_collocation.json, a frozen default plan: fold crossings,
 retries and all) and in steady hover, for the compiled kernel and the numpy model (the
 baseline, same process). Targets: ≥ 50× real time in fast mode at 200 Hz; < 25 % of a core
 at 200 Hz real time; p99 setpoint → state latency ≤ 5 ms.
@@ -20,7 +20,6 @@ rclpy echo node (``--echo-floor``) measures what the two processes and DDS cost 
 the window (from /proc) gives its share of a core.
 """
 import argparse
-import json
 import os
 import random
 import signal
@@ -35,10 +34,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from evtol_planner.config import DEFAULT_CONFIG, PAPER_CODE_CONFIG, load_aircraft  # noqa: E402
+from evtol_planner.plan import read_plan  # noqa: E402
 from evtol_planner.model.aircraft import hover_trim  # noqa: E402
-from sim_node.simulator import Simulator  # noqa: E402
+from evtol_planner.sim.simulator import Simulator  # noqa: E402
 
-PLAN = ROOT / "benchmarks" / "results" / "plan_default_collocation.json"
+PLAN = ROOT / "benchmarks" / "data" / "plan_default_collocation.json"
 RATE_HZ = 200.0
 
 
@@ -82,9 +82,9 @@ def throughput():
             lines.append(text)
             rates[(name, "hover", kind)] = rate
         if name == "default" and PLAN.exists():
-            plan = json.loads(PLAN.read_text())
+            plan = read_plan(PLAN)
             schedule = schedule_from_plan(plan)
-            t = np.arange(0.0, float(plan["duration_s"]), 1.0 / RATE_HZ)
+            t = np.arange(0.0, float(plan.duration_s), 1.0 / RATE_HZ)
             speeds = schedule(t)
             for kind in ("compiled, batches of 16", "compiled", "numpy"):
                 compiled = kind != "numpy"
@@ -107,7 +107,7 @@ def throughput():
 ECHO = """
 import rclpy
 from evtol_msgs.msg import RotorSpeedSetpoint, RotorTelemetry
-from evtol_planner.ros_main import OutsideExecutor, SubscriptionWaiter, take_queued
+from evtol_planner.ros.spin import OutsideExecutor, SubscriptionWaiter, take_queued
 rclpy.init()
 node = rclpy.create_node("echo")
 pub = node.create_publisher(RotorTelemetry, "/sim/rotors", 100)
@@ -162,7 +162,7 @@ def latency(seconds, physics_rate_hz=RATE_HZ, publish_rate_hz=0.0, echo=False):
     pub = node.create_publisher(RotorSpeedSetpoint, "/planner/rotor_setpoints", 10)
     # the probe takes its messages from a wait set of its own (no executor turn per message):
     # the instrument adds as little as it can to what it measures
-    from evtol_planner.ros_main import OutsideExecutor, SubscriptionWaiter, take_queued
+    from evtol_planner.ros.spin import OutsideExecutor, SubscriptionWaiter, take_queued
     group = OutsideExecutor()
     handlers = {node.create_subscription(AircraftState, "/sim/state", lambda m: None, 100, callback_group=group):
                 on_state,        # first: a state and its rotors message that arrive together are matched

@@ -2,9 +2,9 @@
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/sim_edgewise.py [--seconds 19.3] [--inflow both] [--out FILE]
 
-Flies the default plan's transition controls (benchmarks/results/plan_default_collocation.json)
+Flies the default plan's transition controls (benchmarks/data/plan_default_collocation.json, a frozen default plan)
 at 200 Hz, one ``step`` per setpoint, with the compiled edgewise step
-(sim_node/edgewise_kernel.py) for each annulus inflow (``--inflow``: dynamic, quasi_steady or
+(evtol_planner/sim/edgewise_kernel.py) for each annulus inflow (``--inflow``: dynamic, quasi_steady or
 both), and the first 0.3 s of them with the numeric model (the baseline, same process).
 Prints the wall time per step (median, p99, max), the real-time factor (simulated seconds per
 wall second; ≥ 1 is what the sim node needs at 200 Hz), the kernel retries, the steps
@@ -13,7 +13,6 @@ what the dynamic inflow's lag changes in the final state and energy. The first r
 machine also compiles the kernels (~15 s each), not timed here.
 """
 import argparse
-import json
 import sys
 import time
 from dataclasses import replace
@@ -25,11 +24,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from evtol_planner.config import load_aircraft  # noqa: E402
+from evtol_planner.plan import read_plan  # noqa: E402
 from evtol_planner.ocp.resimulate import schedule_from_plan  # noqa: E402
-from sim_node.edgewise_kernel import EDGEWISE_INFLOWS  # noqa: E402
-from sim_node.simulator import Simulator  # noqa: E402
+from evtol_planner.sim.edgewise_kernel import EDGEWISE_INFLOWS  # noqa: E402
+from evtol_planner.sim.simulator import Simulator  # noqa: E402
 
-PLAN = ROOT / "benchmarks" / "results" / "plan_default_collocation.json"
+PLAN = ROOT / "benchmarks" / "data" / "plan_default_collocation.json"
 RATE_HZ = 200.0
 
 
@@ -64,8 +64,8 @@ def main(argv=None):
                         help="the compiled step's annulus inflow (default: both)")
     parser.add_argument("--out", type=Path, default=None, help="also write the report to this file")
     args = parser.parse_args(argv)
-    plan = json.loads(PLAN.read_text())
-    duration = float(plan["duration_s"]) if args.seconds is None else min(args.seconds, float(plan["duration_s"]))
+    plan = read_plan(PLAN)
+    duration = float(plan.duration_s) if args.seconds is None else min(args.seconds, float(plan.duration_s))
     speeds = schedule_from_plan(plan)(np.arange(0.0, duration, 1.0 / RATE_HZ))
     aircraft = replace(load_aircraft(), rotor_flow="edgewise")
     lines = [f"aircraft: {aircraft.name}, rotor_flow edgewise, {RATE_HZ:.0f} Hz, the default plan's controls"]

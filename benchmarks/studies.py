@@ -23,11 +23,11 @@ sys.path.insert(0, str(ROOT))
 
 
 def timed(study, workers, setup):
-    from evtol_planner import studies as S
+    from evtol_planner.studies.sweep import run_sweep
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        records = S.run_sweep(out_path=Path(tmp) / "s.json", workers=workers, study=study,
-                              progress=open(os.devnull, "w"), **setup)
+        records = run_sweep(out_path=Path(tmp) / "s.json", workers=workers, study=study,
+                            progress=open(os.devnull, "w"), **setup)
         wall = time.perf_counter() - t0
     return wall, records
 
@@ -35,8 +35,8 @@ def timed(study, workers, setup):
 def robustness(scenarios, out):
     import json
 
-    from evtol_planner import robustness as R
-    from evtol_planner.sweep import run_sweep
+    from evtol_planner.studies import robustness as R
+    from evtol_planner.studies.sweep import run_sweep
     workers = os.cpu_count()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(out + ".json") if out else Path(tmp) / "r.json"
@@ -57,7 +57,7 @@ def robustness(scenarios, out):
 
 
 def main():
-    from evtol_planner import studies as S
+    from evtol_planner.studies import paper as S
     ap = argparse.ArgumentParser()
     ap.add_argument("--study", default="both", choices=["refinement", "disk-loading", "both", "robustness"])
     ap.add_argument("--skip-serial", action="store_true")

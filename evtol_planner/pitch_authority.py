@@ -38,14 +38,14 @@ def _speed_at_power(power_of, power_w, shape, omega_max):
     return np.where(below, omega_max, lo)
 
 
-def pitch_authority(aircraft, plan: dict, elevator_rad=None) -> dict:
+def pitch_authority(aircraft, plan, elevator_rad=None) -> dict:
     """The authority along ``plan`` (a plan dict, docs/plan_schema.md) → arrays by name (N·m)
     and a summary; ``elevator_rad`` at the plan points (default: the plan's own, 0 without one)."""
-    t = np.asarray(plan["time_s"], dtype=float)
-    x = np.stack([np.asarray(plan["states"][n], dtype=float) for n in STATE_NAMES], -1)
-    omega = np.stack([np.asarray(plan["rotor_speed_rad_s"][g], dtype=float) for g in ROTOR_GROUPS], -1)
+    t = np.asarray(plan.time_s, dtype=float)
+    x = np.stack([np.asarray(plan.states[n], dtype=float) for n in STATE_NAMES], -1)
+    omega = np.stack([np.asarray(plan.rotor_speed_rad_s[g], dtype=float) for g in ROTOR_GROUPS], -1)
     if elevator_rad is None:
-        elevator_rad = plan.get("elevator_rad")
+        elevator_rad = plan.elevator_rad
     delta = np.zeros_like(t) if elevator_rad is None else np.asarray(elevator_rad, dtype=float)
     n, l1, l2 = aircraft.lift_rotors_per_group, aircraft.front_arm_m, aircraft.rear_arm_m
     rho = density_kg_m3(x[:, 5])

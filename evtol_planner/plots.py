@@ -16,12 +16,13 @@ STATE_PANELS = [("u_m_s", "u [m/s]", 1.0), ("w_m_s", "w [m/s]", 1.0), ("theta_ra
                 ("q_rad_s", "q [deg/s]", 180 / np.pi), ("x_m", "x [m]", 1.0), ("h_m", "h [m]", 1.0)]
 
 
-def _series(plan, key, sub=None):
-    values = plan[key] if sub is None else plan[key][sub]
-    return np.asarray(plan["time_s"]), np.asarray(values, dtype=float)
+def _series(data: dict, key, sub=None):
+    """(time_s, values) of one series of a plan or re-simulation in the plan file's schema."""
+    values = data[key] if sub is None else data[key][sub]
+    return np.asarray(data["time_s"]), np.asarray(values, dtype=float)
 
 
-def plot_plan(plan: dict, aircraft, path, overlay: dict | None = None, overlay_label="re-simulated"):
+def plot_plan(plan, aircraft, path, overlay: dict | None = None, overlay_label="re-simulated"):
     """Writes one PNG with Fig 3 (left column) and Fig 4 (right two columns) panels. The file
     appears complete or not at all (written to a temporary name, then renamed)."""
     import matplotlib
@@ -31,10 +32,10 @@ def plot_plan(plan: dict, aircraft, path, overlay: dict | None = None, overlay_l
 
     lim = aircraft.limits
     fig, axes = plt.subplots(5, 3, figsize=(14, 15), constrained_layout=True)
-    title = (f"{plan.get('config', {}).get('name', '')}: E = {plan['energy_j'] / 1e6:.3f} MJ, "
-             f"T = {plan['duration_s']:.2f} s, η = {100 * plan['efficiency']:.2f} %")
+    title = (f"{plan.config.get('name', '')}: E = {plan.energy_j / 1e6:.3f} MJ, "
+             f"T = {plan.duration_s:.2f} s, η = {100 * plan.efficiency:.2f} %")
     fig.suptitle(title)
-    styles = [(plan, "-", "plan")] + ([(overlay, "--", overlay_label)] if overlay else [])
+    styles = [(plan.to_dict(), "-", "plan")] + ([(overlay, "--", overlay_label)] if overlay else [])
     # Fig 3: rotor speeds and per-rotor powers with their limits
     ax_speed, ax_lift_power, ax_cruise_power = axes[0, 0], axes[1, 0], axes[2, 0]
     for data, ls, label in styles:
@@ -54,11 +55,11 @@ def plot_plan(plan: dict, aircraft, path, overlay: dict | None = None, overlay_l
     for ax in (ax_speed, ax_lift_power, ax_cruise_power):
         ax.legend(fontsize=7)
     # control points of the splines
-    if "control_points" in plan:
-        n = len(plan["control_points"]["cruise"])
-        tk = np.linspace(0.0, plan["duration_s"], n)
+    if plan.control_points:
+        n = len(plan.control_points["cruise"])
+        tk = np.linspace(0.0, plan.duration_s, n)
         for g in ROTOR_GROUPS:
-            ax_speed.plot(tk, plan["control_points"][g], "o", ms=3, color="k")
+            ax_speed.plot(tk, plan.control_points[g], "o", ms=3, color="k")
     # Fig 4: states, α and L
     panels = [axes[0, 1], axes[1, 1], axes[2, 1], axes[3, 1], axes[0, 2], axes[1, 2]]
     for ax, (key, label, scale) in zip(panels, STATE_PANELS):
@@ -78,7 +79,7 @@ def plot_plan(plan: dict, aircraft, path, overlay: dict | None = None, overlay_l
     axes[2, 2].set_ylabel("α [deg]")
     axes[3, 2].set_ylabel("wing lift L [kN]")
     _authority_panels(axes[4, 0], axes[4, 1], plan, aircraft)
-    if plan.get("elevator_rad") is not None:
+    if plan.elevator_rad is not None:
         for data, ls, name in styles:
             if data.get("elevator_rad") is not None:
                 t, d = _series(data, "elevator_rad")
@@ -86,8 +87,8 @@ def plot_plan(plan: dict, aircraft, path, overlay: dict | None = None, overlay_l
         limit = np.degrees(elevator_limit_rad(aircraft))
         axes[4, 2].axhline(limit, color="k", lw=0.8, ls=":")
         axes[4, 2].axhline(-limit, color="k", lw=0.8, ls=":")
-        tk = np.linspace(0.0, plan["duration_s"], len(plan["elevator_control_points_rad"]))
-        axes[4, 2].plot(tk, np.degrees(plan["elevator_control_points_rad"]), "o", ms=3, color="k")
+        tk = np.linspace(0.0, plan.duration_s, len(plan.elevator_control_points_rad))
+        axes[4, 2].plot(tk, np.degrees(plan.elevator_control_points_rad), "o", ms=3, color="k")
         axes[4, 2].set_ylabel("elevator δ_e [deg]")
         axes[4, 2].legend(fontsize=7)
     else:
@@ -127,10 +128,10 @@ def _authority_panels(ax_moment, ax_share, plan, aircraft):
 
 
 def _summary_lines(plan, overlay):
-    s = plan.get("solver", {})
-    lines = [f"E       {plan['energy_j'] / 1e6:8.3f} MJ", f"T       {plan['duration_s']:8.2f} s",
-             f"η       {100 * plan['efficiency']:8.2f} %", f"V_f     {plan['final_speed_m_s']:8.2f} m/s",
-             f"x_f     {plan['states']['x_m'][-1]:8.1f} m"]
+    s = plan.solver
+    lines = [f"E       {plan.energy_j / 1e6:8.3f} MJ", f"T       {plan.duration_s:8.2f} s",
+             f"η       {100 * plan.efficiency:8.2f} %", f"V_f     {plan.final_speed_m_s:8.2f} m/s",
+             f"x_f     {plan.states['x_m'][-1]:8.1f} m"]
     if s.get("status"):
         lines.append(f"IPOPT   {s['status']}, {s.get('iterations')} it")
     if overlay:

@@ -1,4 +1,4 @@
-"""``sim`` node: a thin ROS 2 shell over sim_node.simulator (all physics lives in evtol_planner.model).
+"""``sim`` node: a thin ROS 2 shell over evtol_planner.sim.simulator (all physics lives in evtol_planner.model).
 
 The sim owns simulation time. It publishes ``rosgraph_msgs/Clock`` on ``/clock`` (parameter
 ``publish_clock``), so nodes started with ``use_sim_time:=true`` run on it; its own pacing uses
@@ -27,7 +27,7 @@ from rclpy.time import Time as RosTime
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
-from evtol_planner.ros_main import run_node, run_paced, take_queued
+from evtol_planner.ros.spin import run_node, run_paced, take_queued
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from std_srvs.srv import Trigger
 
@@ -35,12 +35,12 @@ from evtol_msgs.msg import AircraftState, RotorSpeedSetpoint, RotorTelemetry
 from evtol_msgs.srv import SetDisturbance
 from evtol_planner.config import load_aircraft
 from evtol_planner.model.wind import air_relative_velocity_m_s
-from sim_node.disturbances import Disturbance, DisturbanceError
-from evtol_planner import names
-from evtol_planner.diagnostics import ERROR, OK, WARN, TaskDiagnostics
-from sim_node.setpoints import (SetpointError, SetpointSchedule, validate_elevator, validate_pitch_reference,
+from evtol_planner.sim.disturbances import Disturbance, DisturbanceError
+from evtol_planner.ros import names
+from evtol_planner.ros.diagnostics import ERROR, OK, WARN, TaskDiagnostics
+from evtol_planner.sim.setpoints import (SetpointError, SetpointSchedule, validate_elevator, validate_pitch_reference,
                                 validate_setpoint)
-from sim_node.simulator import Simulator
+from evtol_planner.sim.simulator import Simulator
 from sim_node.stream_monitor import StreamWindow
 
 
@@ -164,7 +164,7 @@ class SimNode(Node):
         values = {}
         for name, default in defaults.to_dict().items():
             kind = {"gust_direction": "one of vertical, horizontal", "turbulence": "none, light, moderate or severe"}
-            text = kind.get(name, "disturbance (sim_node/disturbances.py)")
+            text = kind.get(name, "disturbance (evtol_planner/sim/disturbances.py)")
             descriptor = ParameterDescriptor(description=text, read_only=True)
             values[name] = self.declare_parameter(name, default, descriptor).value
         try:

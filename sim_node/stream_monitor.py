@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 import time
 
-from evtol_planner.diagnostics import OK, WARN
+from evtol_planner.ros.diagnostics import OK, WARN
 
 STREAM_LEAD_WARN_S = 10.0   # a stream further ahead than its jitter buffer plus this (wall s) is reported
 

@@ -1,7 +1,5 @@
 import itertools
 import os
-import signal
-import subprocess
 
 import pytest
 from hypothesis import settings
@@ -12,10 +10,6 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 TEST_DOMAINS = range(100, 200)
 _start = (os.getpid() * 37) % len(TEST_DOMAINS)      # another run at the same time starts elsewhere
 _domains = itertools.cycle(list(TEST_DOMAINS[_start:]) + list(TEST_DOMAINS[:_start]))
-
-# re-simulations in tests whose bounds are 1e-4 or wider: on the nominal plan DOP853 at 1e-7
-# lands within 3e-6 of rtol 1e-8 (the default) in 40 % of its time
-RESIM_TOL = {"rtol": 1e-7, "atol": 1e-7}
 
 # property tests: derandomized in CI (the same examples every run), otherwise random with the
 # failing example's seed printed
@@ -33,29 +27,6 @@ def ros_domain(request):
     yield domain
 
 
-def spin_for(node, seconds, cond=lambda: False):
-    """Spins ``node`` until ``cond()`` holds or ``seconds`` pass; → ``cond()``."""
-    import time
-
-    import rclpy
-    end = time.monotonic() + seconds
-    while time.monotonic() < end and not cond():
-        rclpy.spin_once(node, timeout_sec=0.01)
-    return cond()
-
-
-def stop(proc, sig=signal.SIGTERM, timeout=20):
-    """Stops a child process: ``sig``, then SIGKILL if it has not exited within ``timeout``."""
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(10)
-    return proc.returncode
-
-
 @pytest.fixture(scope="session")
 def paper_aircraft():
     from evtol_planner.config import PAPER_CODE_CONFIG, load_aircraft
@@ -66,3 +37,14 @@ def paper_aircraft():
 def default_aircraft():
     from evtol_planner.config import load_aircraft
     return load_aircraft()
+
+
+@pytest.fixture()
+def node():
+    """A plain rclpy node of the test's own, on the test's domain."""
+    import rclpy
+    rclpy.init()
+    n = rclpy.create_node("test_peer")
+    yield n
+    n.destroy_node()
+    rclpy.shutdown()

@@ -3,16 +3,12 @@ they write, and the re-simulation's agreement with the plan; bad input names the
 import json
 import math
 import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import RESIM_TOL
+from helpers import DATA, BIN, RESIM_TOL
 
 from evtol_planner.config import PAPER_CODE_CONFIG
-
-BIN = Path(sys.executable).parent
 
 
 def run(*args):
@@ -53,7 +49,7 @@ def test_plan_refuses_bad_input_naming_the_field():
     assert unknown.returncode == 2 and "--transcription" in unknown.stderr and "invalid choice" in unknown.stderr
 
 
-APC = Path(__file__).parent / "data" / "apc10x5" / "apc_10x5.yaml"
+APC = DATA / "apc10x5" / "apc_10x5.yaml"
 
 
 def test_rotor_cli_reports_the_bem_loads_and_their_coefficients():
@@ -137,3 +133,14 @@ def test_uncompiled_functions_give_the_same_plan(paper_aircraft, monkeypatch, tm
     assert plain.iterations == compiled.iterations
     assert plain.energy_j == pytest.approx(compiled.energy_j, rel=1e-9)
     assert np.allclose(plain.control_points_rad_s, compiled.control_points_rad_s, rtol=1e-7, atol=1e-6)
+
+
+def test_every_flag_and_argument_has_help_text():
+    import argparse
+    from evtol_planner.cli import build_parser
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    missing = [f"{name} {action.option_strings or action.dest}"
+               for name, parser in sub.choices.items() for action in parser._actions
+               if not isinstance(action, argparse._HelpAction) and not (action.help or "").strip()]
+    assert missing == []
+    assert set(sub.choices) == {"plan", "simulate", "rotor", "trim", "run", "info", "rerun", "recover", "replay", "study"}

@@ -18,7 +18,7 @@ wing:
   incidence_rad: 0.1             # code (aefs)
 rotor_flow: axial                # "edgewise": in-plane flow and H-forces in the numeric model (model/edgewise.py),
                                  # the planner's 2-D maps (model/rotor_map_2d.py) and the simulator's azimuthal
-                                 # step (sim_node/edgewise_kernel.py): lift_plus_cruise_edgewise.yaml (docs/model.md)
+                                 # step (evtol_planner/sim/edgewise_kernel.py): lift_plus_cruise_edgewise.yaml (docs/model.md)
 lift_rotors_per_group: 4         # eqs 20-21
 front_arm_m: 1.0                 # code placeholder (NDARC: ~2.1-2.3 m)
 rear_arm_m: 1.0

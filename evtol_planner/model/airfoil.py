@@ -41,7 +41,7 @@ class LocalPiecesPolar:
     consecutive knot intervals [b0, b1), [b1, b2), [b2, b3], each polynomial in powers of
     (α − midpoint of its interval). This is the spline itself, not a fit: exact while α stays
     in [b0, b3] (the simulator's compiled step checks that and redoes a step that left it).
-    Evaluating it is a few multiply-adds instead of a spline search (sim_node/kernel.py)."""
+    Evaluating it is a few multiply-adds instead of a spline search (evtol_planner/sim/kernel.py)."""
 
     data: tuple                  # PIECE_ROWS entries
     alpha_range_rad: tuple       # the table's α range (clamped outside, as TablePolar)

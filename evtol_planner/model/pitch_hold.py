@@ -1,7 +1,7 @@
 """The pitch stability augmentation of an aircraft that is unstable in pitch (the GUAM
 lift+cruise with its CG behind the neutral point, docs/model.md): part of the vehicle, so the
 simulator flies it at its physics rate on the plan's pitch that each setpoint carries
-(sim_node/simulator.py), and the plan's re-simulation flies it continuously (ocp/resimulate.py).
+(evtol_planner/sim/simulator.py), and the plan's re-simulation flies it continuously (ocp/resimulate.py).
 
 Flown open loop, such a plan diverges from any model difference however small: the rotor
 maps agree with the BEM to about 1e-6, and the pitch error still grows e-fold in about a

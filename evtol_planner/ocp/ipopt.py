@@ -1,6 +1,6 @@
 """IPOPT through CasADi: named option sets, progress and cancellation, and the fallback policy.
 
-Every option set is measured against its alternatives in benchmarks/results/plan_options.txt
+Every option set is measured against its alternatives in benchmarks/results/plan_options/2026-12-16.txt
 (benchmarks/plan_options.py builds its variants from these sets too)."""
 from __future__ import annotations
 
@@ -12,11 +12,10 @@ import numpy as np
 
 WARM_MAX_ITERATIONS = 300   # IPOPT iterations of a warm-started solve before it is given up
 
-# the cold solve. LOQO's barrier rule instead of the quality-function search: 39 instead of 64
-# iterations on the nominal plan, 6.9x less time over eleven requests across the studies'
-# ranges, and no spurious infeasibility at 60 m/s (2026-12-16). MUMPS with the QAMD ordering:
-# 5.7 instead of 7.8 ms per iteration on this KKT system of ~2.5k rows (2026-12-15; METIS pays
-# off only on larger ones).
+# the cold solve. LOQO's barrier rule: fewer iterations than the quality-function search on the
+# nominal plan and no spurious infeasibility at the top of the final-speed range. MUMPS with the
+# QAMD ordering: the fastest factorization of this KKT system of ~2.5k rows (METIS pays off only
+# on larger ones). The measurements: benchmarks/plan_options.py and its results.
 COLD = {"print_level": 0, "tol": 1e-8, "constr_viol_tol": 1e-8, "max_iter": 1500, "mu_strategy": "adaptive",
         "mu_oracle": "loqo", "mumps_pivot_order": 6, "sb": "yes"}
 # a re-solve from a previous primal point, with IPOPT's own start for the multipliers and
@@ -31,7 +30,7 @@ MONOTONE = dict(COLD, mu_strategy="monotone")
 # a closed-loop re-plan from the shifted previous optimum: a looser tolerance and few
 # iterations; one that does not converge in them is late, and the previous plan is flown on.
 # 45 iterations of ~2.2 ms keep the re-plan latency p95 at 0.10–0.13 s on a 2-core machine
-# (at 60 more re-plans converge, and p95 is ~25 % longer: benchmarks/results/replan_latency_2026-12-17.md)
+# (at 60 more re-plans converge, and p95 is ~25 % longer: benchmarks/results/replan_corpus/2026-12-17.md)
 REPLAN_MAX_ITERATIONS = 45
 REPLAN = dict(COLD, tol=1e-6, constr_viol_tol=1e-6, acceptable_tol=1e-4, acceptable_iter=3,
               max_iter=REPLAN_MAX_ITERATIONS)

@@ -14,12 +14,12 @@ from ..model.dynamics import ROTOR_GROUPS, STATE_NAMES, electrical_fields, horiz
 from .splines import ControlSchedule
 
 
-def schedule_from_plan(plan: dict, aircraft: Aircraft | None = None) -> ControlSchedule:
+def schedule_from_plan(plan, aircraft: Aircraft | None = None) -> ControlSchedule:
     """The plan's control splines; its elevator (a plan for an aircraft with a tail) within
     ``aircraft``'s elevator limit."""
-    cp = np.array([plan["control_points"][g] for g in ROTOR_GROUPS])
+    cp = np.array([plan.control_points[g] for g in ROTOR_GROUPS])
     limit = np.inf if aircraft is None else elevator_limit_rad(aircraft)
-    return ControlSchedule(plan["duration_s"], cp, plan.get("elevator_control_points_rad"), limit)
+    return ControlSchedule(plan.duration_s, cp, plan.elevator_control_points_rad, limit)
 
 
 def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, rtol=1e-8, atol=1e-8,
@@ -91,19 +91,19 @@ def resimulate(aircraft: Aircraft, schedule, duration_s: float, initial_state, r
     }
 
 
-def compare(plan: dict, resim: dict, aircraft: Aircraft) -> dict:
+def compare(plan, resim: dict, aircraft: Aircraft) -> dict:
     """Final-state differences and the worst violation of each constraint along the re-simulation."""
     lim = aircraft.limits
-    p_final = {n: plan["states"][n][-1] for n in STATE_NAMES}
+    p_final = {n: plan.states[n][-1] for n in STATE_NAMES}
     r_final = {n: resim["states"][n][-1] for n in STATE_NAMES}
     power = {g: np.array(resim["power_w"][g]) for g in ROTOR_GROUPS}
     theta = np.array(resim["states"]["theta_rad"])
     h = np.array(resim["states"]["h_m"])
     return {
-        "energy_rel_diff": (resim["energy_j"] - plan["energy_j"]) / plan["energy_j"],
-        "electrical_energy_rel_diff": (resim["electrical_energy_j"] / plan["electrical_energy_j"] - 1
-                                       if plan.get("electrical_energy_j") and resim.get("electrical_energy_j") else None),
-        "final_speed_rel_diff": (resim["final_speed_m_s"] - plan["final_speed_m_s"]) / plan["final_speed_m_s"],
+        "energy_rel_diff": (resim["energy_j"] - plan.energy_j) / plan.energy_j,
+        "electrical_energy_rel_diff": (resim["electrical_energy_j"] / plan.electrical_energy_j - 1
+                                       if plan.electrical_energy_j and resim.get("electrical_energy_j") else None),
+        "final_speed_rel_diff": (resim["final_speed_m_s"] - plan.final_speed_m_s) / plan.final_speed_m_s,
         "final_altitude_diff_m": r_final["h_m"] - p_final["h_m"],
         "final_state_diff": {n: r_final[n] - p_final[n] for n in STATE_NAMES},
         "violations": {
@@ -111,7 +111,7 @@ def compare(plan: dict, resim: dict, aircraft: Aircraft) -> dict:
             "cruise_power_w": float(max(0.0, power["cruise"].max() - lim.cruise_power_max_w)),
             "pitch_rad": float(max(0.0, np.abs(theta).max() - lim.pitch_max_rad)),
             "final_altitude_m": float(abs(h[-1] - h[0])),
-            "final_speed_m_s": float(max(0.0, plan["request"]["final_speed_m_s"] - resim["final_speed_m_s"]))
-            if "request" in plan else None,
+            "final_speed_m_s": float(max(0.0, plan.request["final_speed_m_s"] - resim["final_speed_m_s"]))
+            if plan.request else None,
         },
     }
