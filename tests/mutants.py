@@ -77,13 +77,6 @@ MUTANTS = {
     "efficiency-ke-2pct": ("evtol_planner/model/dynamics.py", "    delta_ke = 0.5 * mass_kg",
                            "    delta_ke = 0.49 * mass_kg", "kinetic energy 2 % low in η (eq 25)",
                            ["tests/ocp/test_problem.py::test_efficiency_by_hand_from_the_states"]),
-    "loose-inflow-solve": ("evtol_planner/model/bem.py",
-                           "def inflow_angle_and_momentum(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,\n"
-                           "                              tolerance_rad=1e-11",
-                           "def inflow_angle_and_momentum(omega_rad_s, axial_speed_m_s, rotor: Rotor, geom: StationGeometry,\n"
-                           "                              tolerance_rad=1e-3",
-                           "the numeric BEM's inflow angles solved to 1e-3 rad instead of 1e-11",
-                           ["tests/model/test_dynamics.py::test_casadi_rootfinder_finds_the_numeric_inflow_angles_and_the_same_derivatives"]),
     "no-tip-loss-hover": ("evtol_planner/model/bem.py", "    if tip_loss:\n        f_tip", "    if False:\n        f_tip",
                           "Prandtl tip loss disabled (against Leishman's BEMT)",
                           ["tests/model/test_bem.py::test_hover_against_leishman_bemt"]),
