@@ -1,7 +1,7 @@
 """Optimizer wall time: NLP build and solve in fresh processes, solve alone, warm re-solve.
 
     .venv/bin/python benchmarks/plan.py [--runs 5] [--config default|paper_code|edgewise|both, or a comma list]
-        [--transcription collocation|trapezoidal|paper|both]
+        [--transcription collocation|trapezoidal|paper|both] [--no-convergence] [--json OUT]
 
 Targets (this 2-core machine): default collocation plan, build + solve in a fresh
 process ≤ 3 s median; solve alone ≤ 1 s; warm re-solve ≤ 0.5 s. Compiled point functions are
@@ -17,6 +17,7 @@ import json
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -98,6 +99,59 @@ def bench(cfg, transcription, runs, weight):
             "warm_s": warm, "first": first, "iterations": [r["iterations"] for r in fresh]}
 
 
+def convergence(runs):
+    """The default plan against the converged optimum, and its solve time against the paper's N = 8
+    in this process (docs/model.md "Control refinement"). The optimum: natural cubic splines
+    refined in N on uniform knots past a knot per transcription interval (N = 96 > K = 60), then
+    the transcription refined (K = 120): E* is the finest solve's E, and a Richardson
+    extrapolation over N = 24, 48, 96 (ratio 2) checks it."""
+    import math
+    from evtol_planner.config import load_aircraft
+    from evtol_planner.ocp.problem import TransitionProblem
+    from evtol_planner.request import PlanRequest, resolve_request
+
+    ac = load_aircraft()
+    default = resolve_request(PlanRequest(), ac)
+    d = (default.num_control_points, default.intervals)
+    print(f"\n== convergence of the default plan (N = {d[0]}, K = {d[1]})")
+    rows = {}
+    for n, k in dict.fromkeys(((8, 60), d, (24, 60), (32, 60), (48, 60), (96, 60), (96, 120))):
+        prob = TransitionProblem(ac, n, "collocation", k)
+        req = resolve_request(PlanRequest(num_control_points=n, intervals=k), ac)
+        times, sol = [], None
+        for _ in range(runs if (n, k) in ((8, 60), d, (32, 60)) else 1):
+            t0 = time.perf_counter()
+            sol = prob.solve(req)
+            times.append(time.perf_counter() - t0)
+        rows[(n, k)] = {"control_points": n, "intervals": k, "energy_j": sol.energy_j, "status": sol.status,
+                        "iterations": sol.iterations, "solve_s": times}
+        print(f"N = {n:3d}, K = {k:3d}: E = {sol.energy_j / 1e6:.4f} MJ, T = {sol.duration_s:.2f} s, "
+              f"{sol.iterations} it, {sol.status}, solve {spread(times)}")
+    e = {key: r["energy_j"] for key, r in rows.items()}
+    e_star = e[(96, 120)]
+    d1, d2 = e[(24, 60)] - e[(48, 60)], e[(48, 60)] - e[(96, 60)]
+    richardson = None
+    if d2 > 0 and d1 / d2 > 1:
+        richardson = e[(96, 60)] - d2 / (d1 / d2 - 1)
+        print(f"Richardson over N = 24, 48, 96: observed order {math.log2(d1 / d2):.1f}, E ≈ {richardson / 1e6:.4f} MJ")
+    print(f"the finest grid moves E by {e[(96, 120)] / e[(96, 60)] - 1:+.4%} from K = 60 to 120: "
+          f"E* = {e_star / 1e6:.4f} MJ")
+    gaps = {key: e[key] / e_star - 1 for key in e}
+    t = {key: statistics.median(r["solve_s"]) for key, r in rows.items()}
+    cli = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            subprocess.run([str(Path(sys.executable).parent / "evtol-planner"), "plan", "--quiet", "--json",
+                            str(Path(tmp) / "plan.json")], check=True, capture_output=True, cwd=ROOT)
+            cli.append(time.perf_counter() - t0)
+    print(f"`evtol-planner plan --json` process, warm cache: {spread(cli)} (target ≤ 2 s)")
+    print(f"default plan (N = {d[0]}): E {gaps[d]:+.3%} above E* (target ≤ 0.5 %), solve median {t[d]:.2f} s; "
+          f"N = 32: {gaps[(32, 60)]:+.3%}, {t[(32, 60)]:.2f} s = {t[(32, 60)] / t[(8, 60)]:.2f}× the N = 8 solve")
+    return {"rows": list(rows.values()), "converged_energy_j": e_star, "richardson_energy_j": richardson,
+            "default_gap": gaps[d], "default_solve_s": t[d], "n8_solve_s": t[(8, 60)], "cli_process_s": cli}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=5)
@@ -105,6 +159,7 @@ def main():
                     "(the first is the baseline of the ratios), or both (default,paper_code)")
     ap.add_argument("--transcription", default="both", choices=["collocation", "trapezoidal", "paper", "both"])
 
+    ap.add_argument("--no-convergence", action="store_true", help="skip the default plan's convergence check")
     ap.add_argument("--json")
     args = ap.parse_args()
     configs = [c for part in args.config.split(",") for c in (("default", "paper_code") if part == "both" else (part,))]
@@ -124,15 +179,16 @@ def main():
           f"warm {med['warm_s']:.2f} s / 0.5 s = {med['warm_s'] / 0.5:.2f}×")
     for other in results[1:]:
         if (other["config"], other["transcription"]) == (base["config"], base["transcription"]):
-            print(f"unregularized over regularized (same process): " + ", ".join(
+            print("unregularized over regularized (same process): " + ", ".join(
                 f"{k.replace('_s', '')} {statistics.median(other[k]) / med[k]:.2f}×" for k in med)
                   + f"; E {base['energy_j'] / other['energy_j'] - 1:+.2e} relative")
         elif other["transcription"] == base["transcription"] and other["weight"] == base["weight"]:
             print(f"{other['config']} over {base['config']} (same process): " + ", ".join(
                 f"{k.replace('_s', '')} {statistics.median(other[k]) / med[k]:.2f}×" for k in med)
                   + f"; its solve {statistics.median(other['solve_s']):.2f} s / 1 s")
+    converged = None if args.no_convergence else convergence(args.runs)
     if args.json:
-        Path(args.json).write_text(json.dumps(results, indent=1))
+        Path(args.json).write_text(json.dumps({"runs": results, "convergence": converged}, indent=1))
 
 
 if __name__ == "__main__":

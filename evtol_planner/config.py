@@ -14,6 +14,7 @@ from .model.bem import Rotor, cosine_stations
 from .model.pitch import Balance, Tail
 from .model.powertrain import Powertrain
 from .model.wing import Wing
+from .request import CONTROL_POINTS_RANGE
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 DEFAULT_CONFIG = CONFIG_DIR / "lift_plus_cruise.yaml"
@@ -232,7 +233,8 @@ def aircraft_from_dict(data, where: str, base_dir: Path) -> Aircraft:
         mission=Mission(mission.number("initial_speed_m_s", 0, 10, lo_open=True),
                         mission.number("altitude_m", 0, 11000),
                         mission.number("final_speed_m_s", 0, 200, lo_open=True),
-                        mission.number("altitude_band_m", 0, 1000, lo_open=True, default=0.3)),
+                        mission.number("altitude_band_m", 0, 1000, lo_open=True, default=0.3),
+                        mission.integer("control_points", *CONTROL_POINTS_RANGE, default=8)),
         source=where,
         balance=_balance(top),
         powertrain=_powertrain(top),

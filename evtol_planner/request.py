@@ -11,7 +11,8 @@ from .model.pitch import elevator_limit_rad
 # comparison; paper: the paper's explicit-midpoint march
 TRANSCRIPTIONS = ("collocation", "trapezoidal", "paper")
 DEFAULT_INTERVALS = {"collocation": 60, "trapezoidal": 60, "paper": 30}
-DEFAULT_CONTROL_POINTS = 8
+CONTROL_POINTS_RANGE = (4, 96)
+PAPER_CONTROL_POINTS = 8     # section III.D
 
 
 class RequestError(ValueError):
@@ -53,7 +54,7 @@ class PlanRequest:
 REQUEST_RANGES = {
     "final_speed_m_s": (1.0, 200.0),
     "altitude_m": (0.0, 5000.0),
-    "num_control_points": (4, 24),
+    "num_control_points": CONTROL_POINTS_RANGE,
     "lift_rotor_diameter_m": (1.0, 10.0),
     "cruise_rotor_diameter_m": (0.5, 10.0),
     "mass_kg": (300.0, 20000.0),
@@ -119,6 +120,7 @@ def resolve_request(request: PlanRequest, aircraft) -> PlanRequest:
         raise RequestError("initial_elevator_rad", elevator, f"None or [{-limit}, {limit}]"
                            + ("" if limit else f" ('{aircraft.name}' has no tail)"))
     check_transcription(transcription, aircraft)
+    intervals = values["intervals"] or DEFAULT_INTERVALS[transcription]
     if transcription == "paper" and any(values[n] for n in INITIAL_STATE_RANGES):
         raise RequestError("transcription", transcription, "'collocation' or 'trapezoidal' when planning from a "
                            "state other than hover (the paper's march starts from hover)")
@@ -127,10 +129,19 @@ def resolve_request(request: PlanRequest, aircraft) -> PlanRequest:
         initial_elevator_rad=None if elevator is None else float(elevator),
         final_speed_m_s=values["final_speed_m_s"] or aircraft.mission.final_speed_m_s,
         altitude_m=values["altitude_m"] or aircraft.mission.altitude_m,
-        num_control_points=values["num_control_points"] or DEFAULT_CONTROL_POINTS,
+        num_control_points=values["num_control_points"] or default_control_points(aircraft, transcription, intervals),
         lift_rotor_diameter_m=values["lift_rotor_diameter_m"] or 2 * aircraft.lift_rotor.radius_m,
         cruise_rotor_diameter_m=values["cruise_rotor_diameter_m"] or 2 * aircraft.cruise_rotor.radius_m,
         mass_kg=values["mass_kg"] or aircraft.mass_kg,
         transcription=transcription,
-        intervals=values["intervals"] or DEFAULT_INTERVALS[transcription],
+        intervals=intervals,
     )
+
+
+def default_control_points(aircraft, transcription: str, intervals: int) -> int:
+    """The config's spline size (``mission.control_points``), at most one knot per interval (more
+    knots than intervals add freedom the transcription cannot see); the paper's march keeps the
+    paper's 8 knots, as the paper solved it."""
+    if transcription == "paper":
+        return PAPER_CONTROL_POINTS
+    return max(CONTROL_POINTS_RANGE[0], min(aircraft.mission.control_points, intervals))

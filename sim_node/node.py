@@ -196,7 +196,7 @@ class SimNode(Node):
     @_locked
     def on_setpoint(self, msg: RotorSpeedSetpoint):
         """Takes this setpoint and every one already queued behind it (up to
-        ``SETPOINT_DRAIN_MAX``, ros_main.take_queued): a burst costs one executor turn, not one
+        ``SETPOINT_DRAIN_MAX``, ros/spin.py take_queued): a burst costs one executor turn, not one
         per message (measured: ~500 setpoints/s before, ~4400/s after)."""
         self.take_setpoint(msg)
         for queued in take_queued(self.setpoint_sub, SETPOINT_DRAIN_MAX):

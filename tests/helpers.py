@@ -18,6 +18,9 @@ PAPER_CODE_CONFIG = CONFIGS / "lift_plus_cruise_paper_code.yaml"
 # re-simulations in tests whose bounds are 1e-4 or wider: on the nominal plan DOP853 at 1e-7
 # lands within 3e-6 of rtol 1e-8 (the default) in 40 % of its time
 RESIM_TOL = {"rtol": 1e-7, "atol": 1e-7}
+# where the bounds are 1e-3 or wider: on the default 20-interval plan 1e-6 lands within 3e-7
+# (energy), 3e-5 (final speed) and 4 mm of 1e-7 in 55 % of its time
+RESIM_TOL_COARSE = {"rtol": 1e-6, "atol": 1e-6}
 
 
 def start(args, log=None, env=None, **kwargs) -> subprocess.Popen:

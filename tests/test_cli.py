@@ -6,7 +6,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from helpers import DATA, BIN, RESIM_TOL
+from helpers import DATA, BIN, RESIM_TOL, RESIM_TOL_COARSE
 
 from evtol_planner.config import PAPER_CODE_CONFIG
 
@@ -35,7 +35,7 @@ def test_plan_then_simulate_round_trip(tmp_path):
     assert abs(comparison["energy_rel_diff"]) < 1e-3 and abs(comparison["final_speed_rel_diff"]) < 1e-3
     assert abs(comparison["final_altitude_diff_m"]) < 0.1
     # the CSV of the plan is a control history the simulator accepts as well
-    from_csv = run("simulate", csv_path, "--config", PAPER_CODE_CONFIG, "--rtol", RESIM_TOL["rtol"])
+    from_csv = run("simulate", csv_path, "--config", PAPER_CODE_CONFIG, "--rtol", RESIM_TOL_COARSE["rtol"])
     assert from_csv.returncode == 0, from_csv.stderr
     refused = run("simulate", csv_path, "--rtol", 0.1)
     assert refused.returncode == 2 and "--rtol" in refused.stderr and "[1e-12, 1e-3]" in refused.stderr

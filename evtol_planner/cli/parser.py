@@ -124,8 +124,8 @@ def build_parser():
     w.add_argument("--seed", type=int, metavar="S", help="robustness: the study seed (default 0; needed to resume)")
     w.add_argument("--replan-rate-hz", type=float, metavar="HZ",
                    help="robustness: closed-loop re-plans per second (default: the planner node's, 5)")
-    w.add_argument("--control-points", type=int, nargs="+", default=list(range(4, 25, 2)), metavar="N",
-                   help="refinement: the spline sizes (default 4 6 … 24)")
+    w.add_argument("--control-points", type=int, nargs="+", metavar="N",
+                   help="refinement: the spline sizes, each in [4, 96] (default 4 6 … 24, the paper's)")
     w.add_argument("--config", help="aircraft YAML (default: the shipped one)")
     w.add_argument("--intervals", type=int, default=0, help="transcription intervals, in [10, 400] (default 60)")
     w.add_argument("--json", metavar="OUT", help="the study's records, written as each point finishes "

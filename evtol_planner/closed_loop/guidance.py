@@ -306,7 +306,10 @@ class Guidance:
                   "initial_altitude_offset_m": x[5] - self.request.altitude_m}
         values = {k: float(np.clip(v, *INITIAL_STATE_RANGES[k])) for k, v in values.items()}
         values["initial_u_m_s"] = max(values["initial_u_m_s"], 1e-3)     # not the hover-trim default
+        # the spline size by the config's rule on the re-plan grid (request.default_control_points:
+        # at most a knot per interval), as the nominal plan has it on its own grid
         return resolve_request(replace(self.request, intervals=self.config.replan_intervals, transcription="collocation",
+                                       num_control_points=0,
                                        initial_elevator_rad=elevator_rad,
                                        **values), self.aircraft)
 

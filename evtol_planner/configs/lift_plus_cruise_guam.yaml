@@ -69,3 +69,5 @@ mission:
   altitude_m: 100
   final_speed_m_s: 50            # GUAM: lift rotors off above 94.8 kt = 48.8 m/s (trim_helix.m trans_end)
   altitude_band_m: 0.3
+  control_points: 8              # the elevator makes larger splines slow: N = 16 is 2.0 % below N = 8 in E but
+                                 # takes 17 s to solve against 5 s (docs/model.md "Control refinement")

@@ -47,3 +47,4 @@ mission:
   altitude_m: 100                # section IV.A
   final_speed_m_s: 45            # Table 3
   altitude_band_m: 0.3           # code: 99.7 <= z <= 100.3 (a constant-altitude transition)
+  control_points: 8              # section III.D: the paper's spline size (docs/reproduction.md compares at it)

@@ -32,6 +32,9 @@ class Mission:
     altitude_m: float
     final_speed_m_s: float
     altitude_band_m: float = 0.3
+    # the rotor-speed splines' control points a plan has by default (docs/model.md "Control
+    # refinement": what larger N gain in E and cost in re-simulation fidelity)
+    control_points: int = 8
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,7 @@ LATCHED_TOPICS = (names.LATEST_PLAN, names.SIM_DISTURBANCE)   # transient local:
 ACTION_PARTS = {"Goal": 0, "Result": 1, "Feedback": 2}
 FLUSH_PERIOD_S = 0.5     # at most this much data is lost when the recorder is SIGKILLed
 LOW_SPACE_BYTES = 100e6  # a warning at start below this much free space
-DRAIN_MAX = 1000         # messages of one topic written per executor turn (ros_main.take_queued)
+DRAIN_MAX = 1000         # messages of one topic written per executor turn (ros/spin.py take_queued)
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
               "int64", "uint64", "string", "wstring"}
 

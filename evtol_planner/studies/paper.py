@@ -102,6 +102,11 @@ def solve_point(task: dict, warm: dict | None = None):
     return record, {"control_points": sol.request.num_control_points, "z": sol.z}
 
 
+# Fig 5's spline sizes, the paper's 4–24 (`--control-points` goes on to 96: docs/model.md
+# "Control refinement")
+REFINEMENT_CONTROL_POINTS = tuple(range(4, 25, 2))
+
+
 def refinement_tasks(control_points, config=None, intervals=0):
     return [{"key": f"N={n}", "control_points": int(n), "config": config, "intervals": intervals}
             for n in sorted(control_points)]
@@ -128,7 +133,7 @@ def study_setup(kind: str, config=None, intervals=0, control_points=None, time_l
 
 def _study_setup(kind, config, intervals, control_points):
     if kind == "refinement":
-        tasks = refinement_tasks(control_points or range(4, 25, 2), config, intervals)
+        tasks = refinement_tasks(control_points or REFINEMENT_CONTROL_POINTS, config, intervals)
         ns = [t["control_points"] for t in tasks]
         n0 = 8 if 8 in ns else min(ns)
         seed = next(t for t in tasks if t["control_points"] == n0)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import RESIM_TOL
+from helpers import RESIM_TOL_COARSE
 
 sys.path.insert(0, str(Path(__file__).parents[2] / "benchmarks"))
 
@@ -30,7 +30,7 @@ def test_ode_partials_are_the_casadi_jacobian(default_aircraft):
 def test_dymos_optimum_resimulates_to_its_own_energy(default_aircraft, tmp_path):
     import peer_dymos as P
     row = P.solve_dymos(default_aircraft, "radau", segments=8, maxiter=300, workdir=tmp_path,
-                        resim_rtol=RESIM_TOL["rtol"])
+                        resim_rtol=RESIM_TOL_COARSE["rtol"])
     print({k: row[k] for k in ("iterations", "message", "energy_j", "resim_energy_j", "resim_final_speed_m_s",
                                "resim_final_h_m", "solve_s")})
     assert row["iterations"] > 10

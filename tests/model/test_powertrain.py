@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import RESIM_TOL
+from helpers import RESIM_TOL_COARSE
 
 from evtol_planner.model.powertrain import Powertrain, battery_current_a, battery_power_w, bus_power_w
 
@@ -72,7 +72,7 @@ def test_the_plan_minimizes_battery_energy_and_reports_both(default_aircraft):
         plan = plan_from_solution(sol, ac)
         assert plan.objective == ("electrical_energy_j" if name == "electric" else "energy_j")
         # fly either plan's controls on the aircraft with the powertrain: both energies measured
-        resim = resimulate(electric, schedule_from_plan(plan), plan.duration_s, sol.states[0], **RESIM_TOL)
+        resim = resimulate(electric, schedule_from_plan(plan), plan.duration_s, sol.states[0], **RESIM_TOL_COARSE)
         flown[name] = resim
         assert resim["energy_j"] == pytest.approx(plan.energy_j, rel=1e-3)
         if name == "electric":

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from helpers import RESIM_TOL
+from helpers import RESIM_TOL, RESIM_TOL_COARSE
 
 from evtol_planner.ocp.cache import ProblemCache
 from evtol_planner.request import PlanRequest, RequestError, resolve_request
@@ -81,7 +81,7 @@ def test_optimum_is_a_minimum_under_pinned_controls(solved, group, knot, step_ra
 
 
 @pytest.mark.parametrize("field, value", [("final_speed_m_s", float("nan")), ("final_speed_m_s", -3.0),
-                                          ("num_control_points", 3), ("num_control_points", 25),
+                                          ("num_control_points", 3), ("num_control_points", 97),
                                           ("mass_kg", float("inf")), ("lift_rotor_diameter_m", 50.0)])
 def test_bad_requests_name_the_field(paper_aircraft, field, value):
     with pytest.raises(RequestError) as exc:
@@ -98,7 +98,7 @@ def test_default_aircraft_plan_flies_as_planned_through_the_full_bem(default_air
     sol = ProblemCache(ac).solve(PlanRequest(intervals=20))
     assert sol.success, sol.attempts
     plan = plan_from_solution(sol, ac)
-    resim = resimulate(ac, schedule_from_plan(plan), plan.duration_s, sol.states[0], **RESIM_TOL)
+    resim = resimulate(ac, schedule_from_plan(plan), plan.duration_s, sol.states[0], **RESIM_TOL_COARSE)
     cmp = compare(plan, resim, ac)
     print(sol.attempts, {k: cmp[k] for k in ("energy_rel_diff", "final_speed_rel_diff", "final_altitude_diff_m")})
     assert abs(cmp["energy_rel_diff"]) < 5e-3
@@ -165,3 +165,41 @@ def test_nominal_plans_are_pinned_and_the_default_one_flies_as_planned(config, d
         assert abs(cmp["energy_rel_diff"]) < 5e-4 and abs(cmp["final_speed_rel_diff"]) < 5e-4
         assert abs(cmp["electrical_energy_rel_diff"]) < 5e-4
         assert abs(cmp["final_altitude_diff_m"]) < 0.05
+
+
+def test_the_spline_refinement_converges_and_the_default_is_the_papers_size(default_aircraft):
+    """docs/model.md "Control refinement": N = 48 uniform knots lie within 0.1 % of a spline with
+    more knots than the 60 transcription intervals (N = 96; measured +0.009 %), never below it
+    by more than the solver's tolerance; the default N = 8 (the paper's) is over 3 % above
+    (measured +3.6 %)."""
+    cache = ProblemCache(default_aircraft)
+    default = cache.solve(PlanRequest())
+    refined = cache.solve(PlanRequest(num_control_points=48))
+    fine = cache.solve(PlanRequest(num_control_points=96))
+    assert default.success and refined.success and fine.success
+    assert default.request.num_control_points == 8
+    gap = refined.energy_j / fine.energy_j - 1
+    print(f"N=8 {default.energy_j:.1f} J, N=48 {refined.energy_j:.1f} J, N=96 {fine.energy_j:.1f} J, "
+          f"gap {gap:+.4%}, N=8 {default.energy_j / fine.energy_j - 1:+.3%}")
+    assert -1e-5 <= gap <= 1e-3
+    assert default.energy_j / fine.energy_j - 1 > 0.03
+
+
+def test_the_default_spline_size_by_config_transcription_and_intervals(default_aircraft, paper_aircraft):
+    """mission.control_points (8 in the shipped configs), the paper's 8 for its march, never more
+    knots than intervals; an explicit request wins; a config outside [4, 96] is refused naming
+    the field."""
+    from dataclasses import replace
+
+    from evtol_planner.config import ConfigError, aircraft_from_dict, read_config, DEFAULT_CONFIG
+    assert resolve_request(PlanRequest(), default_aircraft).num_control_points == 8
+    assert resolve_request(PlanRequest(), paper_aircraft).num_control_points == 8
+    large = replace(default_aircraft, mission=replace(default_aircraft.mission, control_points=48))
+    assert resolve_request(PlanRequest(), large).num_control_points == 48
+    assert resolve_request(PlanRequest(transcription="paper"), large).num_control_points == 8
+    assert resolve_request(PlanRequest(intervals=20), large).num_control_points == 20
+    assert resolve_request(PlanRequest(num_control_points=12, intervals=10), large).num_control_points == 12
+    data = read_config(DEFAULT_CONFIG)
+    data["mission"] = {**data["mission"], "control_points": 200}
+    with pytest.raises(ConfigError, match=r"control_points.*\[4, 96\]"):
+        aircraft_from_dict(data, "bad.yaml", DEFAULT_CONFIG.parent)

@@ -35,8 +35,9 @@ def _run(tmp_path, name, *flags):
 
 
 def test_ros_closed_loop_run_under_the_gust_holds_the_bounds_where_open_loop_does_not(tmp_path):
-    """Planner, sim and run client as processes on loopback, in real time (at 2× the re-plans
-    arrive twice as late in plan time and the tracking loop sees twice the delay)."""
+    """Planner, sim and run client as processes on loopback, the closed loop in real time (at 2×
+    the re-plans arrive twice as late in plan time and the tracking loop sees twice the delay),
+    the open loop, which has no loop to delay, at 4×."""
     gust = ["--gust-m-s", "5", "--gust-start-s", "5", "--gust-length-s", "2"]
     closed, text = _run(tmp_path, "closed", "--closed-loop", *gust, "--record", str(tmp_path), "--name", "clgust")
     assert "re-plans:" in text and "closed loop" in text
@@ -49,7 +50,7 @@ def test_ros_closed_loop_run_under_the_gust_holds_the_bounds_where_open_loop_doe
     assert len(replans) == closed["replans"] - closed["failed_replans"] and len(replans) > 3
     assert all(r.start_time_s > 0 for r in replans) and len(states) > 800        # 17 s at 50 Hz
     assert list(bag.glob("*.rrd"))
-    open_, _ = _run(tmp_path, "open", *gust)
+    open_, _ = _run(tmp_path, "open", *gust, "--real-time-factor", "4")     # no loop to delay: 4× saves 13 s
     for key in ("final_speed_m_s", "planned_final_speed_m_s", "max_altitude_deviation_m", "energy_j", "replans",
                 "replan_latency_s", "faults"):
         assert key in closed and key in open_

@@ -58,7 +58,7 @@ def _call(node, service, request, timeout=120):
 
 @pytest.mark.parametrize("field, value", [("final_speed_m_s", math.nan), ("final_speed_m_s", math.inf),
                                           ("mass_kg", -5.0), ("altitude_m", 1e6), ("num_control_points", 3),
-                                          ("num_control_points", 25), ("lift_rotor_diameter_m", -1.0),
+                                          ("num_control_points", 97), ("lift_rotor_diameter_m", -1.0),
                                           ("cruise_rotor_diameter_m", math.inf)])
 def test_bad_requests_name_field_and_range_and_node_keeps_serving(planner, field, value):
     from evtol_msgs.srv import PlanTransition as S

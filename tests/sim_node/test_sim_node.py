@@ -203,7 +203,7 @@ def test_burst_of_setpoints_all_taken_and_recorded(peer):
     """A burst of 10^4 on-arrival setpoints as fast as this process can publish: the sim
     accepts every one and keeps its step budget (sim time keeps up with the wall clock, the
     average step within budget); the recorder loses none (counts read back by rosbags, an
-    independent reader). Both drain their queues in one executor turn (ros_main.take_queued).
+    independent reader). Both drain their queues in one executor turn (ros/spin.py take_queued).
     The wait for the last one lasts as long as the count still rises: the intake rate is the
     machine's (benchmarks, not this test), losing or rejecting a setpoint is the defect."""
     from evtol_planner.ros.names import RECORDER_NODE

@@ -144,7 +144,9 @@ def test_a_scenario_that_fails_is_recorded_with_its_reason():
     (["--replan-rate-hz", "0"], "replan_rate_hz"),
     (["--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
 ])
-def test_bad_input_is_one_line_with_exit_2(argv, field, tmp_path, capsys):
+def test_bad_input_is_one_line_with_exit_2(argv, field, tmp_path, capsys, monkeypatch):
+    from evtol_planner.studies import sweep
+    monkeypatch.setattr(sweep, "SCHEDULER_CONNECT_TIMEOUT_S", 1.0)     # nothing listens on port 9
     code = cli.main(["study", "robustness", "--json", str(tmp_path / "x.json"), *argv])
     err = capsys.readouterr().err.strip()
     assert code == 2 and field in err and len(err.splitlines()) == 1 and "Traceback" not in err
