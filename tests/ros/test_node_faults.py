@@ -10,17 +10,9 @@ import time
 
 import pytest
 
-from helpers import BIN, stop
+from helpers import BIN, spin_for, stop
 
 pytestmark = pytest.mark.ros      # starts ROS nodes (the Makefile runs these alone)
-
-
-def _spin_until(node, cond, timeout):
-    import rclpy
-    end = time.monotonic() + timeout
-    while time.monotonic() < end and not cond():
-        rclpy.spin_once(node, timeout_sec=0.05)
-    return cond()
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +44,7 @@ def planner(tmp_path_factory):
 
 def _call(node, service, request, timeout=120):
     future = service.call_async(request)
-    assert _spin_until(node, future.done, timeout), "no answer from the planner"
+    assert spin_for(node, timeout, future.done, step_s=0.05), "no answer from the planner"
     return future.result()
 
 
@@ -78,13 +70,13 @@ def test_infeasible_target_is_reported_and_not_executed(planner):
     node, _, action, setpoints, proc = planner
     setpoints.clear()
     goal = action.send_goal_async(A.Goal(final_speed_m_s=150.0, execute=True))
-    assert _spin_until(node, goal.done, 30) and goal.result().accepted
+    assert spin_for(node, 30, goal.done, step_s=0.05) and goal.result().accepted
     result = goal.result().get_result_async()
-    assert _spin_until(node, result.done, 300)
+    assert spin_for(node, 300, result.done, step_s=0.05)
     assert result.result().status == GoalStatus.STATUS_ABORTED
     assert not result.result().result.success
     assert "Infeasible" in result.result().result.message, result.result().result.message
-    _spin_until(node, lambda: False, 1.0)
+    spin_for(node, 1.0, lambda: False, step_s=0.05)
     assert not setpoints and proc.poll() is None
 
 
@@ -98,16 +90,16 @@ def test_second_goal_rejected_cancel_within_a_second_then_next_goal_succeeds(pla
     # IPOPT iterations): the cancel cannot arrive after a fast solve has already finished
     first = action.send_goal_async(A.Goal(final_speed_m_s=46.0, transcription="paper"),
                                    feedback_callback=lambda f: feedback.append(f))
-    assert _spin_until(node, first.done, 30) and first.result().accepted
+    assert spin_for(node, 30, first.done, step_s=0.05) and first.result().accepted
     # the solve is running once feedback arrives: now a second goal must be turned away
-    assert _spin_until(node, lambda: bool(feedback), 60)
+    assert spin_for(node, 60, lambda: bool(feedback), step_s=0.05)
     second = action.send_goal_async(A.Goal(final_speed_m_s=47.0))
-    assert _spin_until(node, second.done, 30)
+    assert spin_for(node, 30, second.done, step_s=0.05)
     assert not second.result().accepted
     t_cancel = time.monotonic()
     cancel = first.result().cancel_goal_async()
     result = first.result().get_result_async()
-    assert _spin_until(node, result.done, 30)
+    assert spin_for(node, 30, result.done, step_s=0.05)
     stopped_after_s = time.monotonic() - t_cancel
     print(f"cancel → result after {stopped_after_s:.3f} s, {len(feedback)} feedback messages")
     assert result.result().status == GoalStatus.STATUS_CANCELED
@@ -115,8 +107,8 @@ def test_second_goal_rejected_cancel_within_a_second_then_next_goal_succeeds(pla
     assert stopped_after_s < 1.0
     assert cancel.done()
     third = action.send_goal_async(A.Goal(final_speed_m_s=46.0))
-    assert _spin_until(node, third.done, 30) and third.result().accepted
+    assert spin_for(node, 30, third.done, step_s=0.05) and third.result().accepted
     final = third.result().get_result_async()
-    assert _spin_until(node, final.done, 300)
+    assert spin_for(node, 300, final.done, step_s=0.05)
     assert final.result().status == GoalStatus.STATUS_SUCCEEDED and final.result().result.success
     assert proc.poll() is None

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import GUAM_CONFIG, stop
+from helpers import GUAM_CONFIG, spin_for, stop
 
 pytestmark = pytest.mark.ros      # starts ROS nodes (the Makefile runs these alone)
 
@@ -36,14 +36,6 @@ def ros():
     stop(peer, timeout=10)
 
 
-def _spin_until(node, cond, timeout):
-    import rclpy
-    end = time.monotonic() + timeout
-    while time.monotonic() < end and not cond():
-        rclpy.spin_once(node, timeout_sec=0.05)
-    return cond()
-
-
 def test_message_round_trip_between_processes(ros):
     from evtol_msgs.msg import AircraftState, RotorSpeedSetpoint
     got = []
@@ -53,7 +45,7 @@ def test_message_round_trip_between_processes(ros):
     def send_and_check():
         pub.publish(RotorSpeedSetpoint(lift_front_rad_s=101.5, lift_rear_rad_s=99.25, cruise_rad_s=12.0))
         return bool(got)
-    assert _spin_until(ros, send_and_check, 30)
+    assert spin_for(ros, 30, send_and_check, step_s=0.05)
     assert (got[0].u_m_s, got[0].w_m_s, got[0].theta_rad) == (101.5, 99.25, 12.0)
 
 
@@ -64,15 +56,15 @@ def test_service_and_action_between_processes(ros):
     cli = ros.create_client(S, "/peer/plan")
     assert cli.wait_for_service(timeout_sec=30)
     fut = cli.call_async(S.Request(final_speed_m_s=45.0))
-    assert _spin_until(ros, fut.done, 10)
+    assert spin_for(ros, 10, fut.done, step_s=0.05)
     assert fut.result().success and fut.result().plan.energy_j == 90.0
     ac = ActionClient(ros, A, "/peer/plan_transition")
     assert ac.wait_for_server(timeout_sec=30)
     feedback = []
     gf = ac.send_goal_async(A.Goal(num_control_points=8), feedback_callback=lambda f: feedback.append(f.feedback))
-    assert _spin_until(ros, gf.done, 10) and gf.result().accepted
+    assert spin_for(ros, 10, gf.done, step_s=0.05) and gf.result().accepted
     rf = gf.result().get_result_async()
-    assert _spin_until(ros, rf.done, 10)
+    assert spin_for(ros, 10, rf.done, step_s=0.05)
     assert rf.result().result.message == "goal 8"
     assert [f.iteration for f in feedback] == [0, 1, 2]
 
